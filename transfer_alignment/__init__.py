@@ -1,0 +1,1 @@
+"""Live SINS transfer alignment (see README)."""

@@ -1,0 +1,6 @@
+"""The `transfer-alignment` command."""
+
+
+def main(argv=None) -> int:
+    print("transfer-alignment")
+    return 0

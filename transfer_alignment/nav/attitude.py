@@ -1,0 +1,141 @@
+"""Attitude conventions: one module for DCM, quaternion, Euler angles and body-frame axes.
+
+Frames
+    n: local-level ENU.  Body frames: FLU (ROS, REP-103: x forward, y left, z up) at every
+    interface; RFU (the paper's: x right, y forward, z up) inside the navigation core, the
+    error model and the filters, so that MODEL.md's equations hold verbatim.
+
+DCM
+    ``C_b_n`` maps body vectors to nav: ``v_n = C_b_n @ v_b``; ``T_ij = C_b_n[i-1, j-1]``.
+
+Euler angles (paper / PSINS convention for ENU + RFU), rad
+    ``C_b_n = Rz(yaw) @ Rx(pitch) @ Ry(roll)``;  pitch = asin(T32), roll = atan2(-T31, T33),
+    yaw = atan2(-T12, T22), yaw positive counter-clockwise from north.  Heading (clockwise from
+    north, what a compass reads) is ``-yaw`` wrapped to [0, 2 pi).  The attitude measurement of
+    the filter uses yaw, pitch, roll in this order.
+
+Quaternions
+    scalar-last ``[x, y, z, w]`` as in ROS messages and scipy, rotating body to nav.
+
+Misalignment
+    phi (ENU, rad) of a computed frame n' relative to n: ``C_b_n' = (I - [phi x]) C_b_n``; the
+    exact correction is ``C_b_n = expm([phi x]) C_b_n'``.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+#: v_rfu = P_RFU_FLU @ v_flu  (right = -left, forward = x_flu, up = up).
+P_RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+#: v_flu = P_FLU_RFU @ v_rfu.
+P_FLU_RFU = P_RFU_FLU.T.copy()
+
+
+def flu_to_rfu(v_flu) -> np.ndarray:
+    """Body vector(s) (..., 3) from FLU to RFU axes."""
+    v = np.asarray(v_flu, dtype=float)
+    return np.stack([-v[..., 1], v[..., 0], v[..., 2]], axis=-1)
+
+
+def rfu_to_flu(v_rfu) -> np.ndarray:
+    """Body vector(s) (..., 3) from RFU to FLU axes."""
+    v = np.asarray(v_rfu, dtype=float)
+    return np.stack([v[..., 1], -v[..., 0], v[..., 2]], axis=-1)
+
+
+def dcm_rfu_from_flu(C_flu_n) -> np.ndarray:
+    """C_rfu^n from C_flu^n (same physical body, other axis labels)."""
+    return np.asarray(C_flu_n) @ P_FLU_RFU
+
+
+def dcm_flu_from_rfu(C_rfu_n) -> np.ndarray:
+    """C_flu^n from C_rfu^n."""
+    return np.asarray(C_rfu_n) @ P_RFU_FLU
+
+
+def wrap_angle(a):
+    """Wrap angle(s) in rad to (-pi, pi]."""
+    w = np.mod(np.asarray(a, dtype=float) + math.pi, 2.0 * math.pi) - math.pi
+    w = np.where(w == -math.pi, math.pi, w)
+    return float(w) if np.ndim(w) == 0 else w
+
+
+def skew(v) -> np.ndarray:
+    """[v x], the cross-product matrix of a 3-vector."""
+    return np.array([[0.0, -v[2], v[1]], [v[2], 0.0, -v[0]], [-v[1], v[0], 0.0]])
+
+
+def dcm_from_euler(pitch: float, roll: float, yaw: float) -> np.ndarray:
+    """C_b^n (RFU body, ENU nav) from the paper's Euler angles (rad)."""
+    sp, cp = math.sin(pitch), math.cos(pitch)
+    sr, cr = math.sin(roll), math.cos(roll)
+    sy, cy = math.sin(yaw), math.cos(yaw)
+    return np.array([
+        [cy * cr - sy * sp * sr, -sy * cp, cy * sr + sy * sp * cr],
+        [sy * cr + cy * sp * sr, cy * cp, sy * sr - cy * sp * cr],
+        [-cp * sr, sp, cp * cr],
+    ])
+
+
+def euler_from_dcm(C_b_n) -> np.ndarray:
+    """[pitch, roll, yaw] (rad) of an RFU-body C_b^n; pitch in [-pi/2, pi/2]."""
+    C = np.asarray(C_b_n)
+    pitch = math.asin(max(-1.0, min(1.0, C[2, 1])))
+    roll = math.atan2(-C[2, 0], C[2, 2])
+    yaw = math.atan2(-C[0, 1], C[1, 1])
+    return np.array([pitch, roll, yaw])
+
+
+def heading_from_yaw(yaw):
+    """Heading clockwise from north in [0, 2 pi) from the paper's yaw (rad)."""
+    return np.mod(-np.asarray(yaw, dtype=float), 2.0 * math.pi)
+
+
+def quat_from_dcm(C_b_n) -> np.ndarray:
+    """Scalar-last quaternion [x, y, z, w] (body to nav) of a DCM, with w >= 0."""
+    q = Rotation.from_matrix(np.asarray(C_b_n)).as_quat()
+    return -q if q[3] < 0 else q
+
+
+def dcm_from_quat(q_xyzw) -> np.ndarray:
+    """DCM body to nav of a scalar-last quaternion (normalised on the way)."""
+    return Rotation.from_quat(np.asarray(q_xyzw, dtype=float)).as_matrix()
+
+
+def dcm_from_rotvec(rv) -> np.ndarray:
+    """Rotation matrix exp([rv x]) of a rotation vector (rad), Rodrigues' formula."""
+    rv = np.asarray(rv, dtype=float)
+    a = math.sqrt(float(rv @ rv))
+    K = skew(rv)
+    if a < 1e-8:
+        return np.eye(3) + K + 0.5 * K @ K
+    return np.eye(3) + (math.sin(a) / a) * K + ((1.0 - math.cos(a)) / (a * a)) * K @ K
+
+
+def rotvec_from_dcm(C) -> np.ndarray:
+    """Rotation vector (rad) of a rotation matrix."""
+    return Rotation.from_matrix(np.asarray(C)).as_rotvec()
+
+
+def misalignment(C_b_n_computed, C_b_n_true) -> np.ndarray:
+    """phi (ENU, rad) such that C_computed = expm(-[phi x]) C_true, i.e. the small-angle
+    ``C_b_n' = (I - [phi x]) C_b_n`` of MODEL.md, exact for any size."""
+    return rotvec_from_dcm(np.asarray(C_b_n_true) @ np.asarray(C_b_n_computed).T)
+
+
+def correct_dcm(C_b_n_computed, phi) -> np.ndarray:
+    """Remove a misalignment phi (ENU, rad): C_b_n = expm([phi x]) C_b_n'."""
+    return dcm_from_rotvec(phi) @ np.asarray(C_b_n_computed)
+
+
+def orthonormalise(C) -> np.ndarray:
+    """Nearest rotation matrix (SVD)."""
+    u, _, vt = np.linalg.svd(np.asarray(C))
+    R = u @ vt
+    if np.linalg.det(R) < 0:
+        u[:, -1] *= -1.0
+        R = u @ vt
+    return R
