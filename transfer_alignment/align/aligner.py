@@ -1,0 +1,430 @@
+"""The transfer aligner: slave strapdown + 12-state error filter with velocity plus attitude
+matching against an interpolated master (MODEL.md), the same object offline and live.
+
+Data flow per slave IMU sample (FLU rates, the average over the interval ending at the stamp):
+bias compensation ("-CP", Eqs. 20, 22) -> strapdown step (RFU inside) -> every
+``1 / update_rate_hz`` seconds a filter epoch: discretise F over the elapsed interval, predict,
+and, while aligning and the master covers the epoch, form the measurement
+``[V_s - V_m, yaw_s - yaw_m, pitch_s - pitch_m, roll_s - roll_m]`` (slave minus master, lever
+arm and latency compensated) and update the chosen filter.
+
+Time order: slave samples wait in a queue until the master buffer covers their stamp (or the
+master is older than ``master_timeout_s``, then the filter coasts), so the estimates depend only
+on the stamps and the per-topic order of the messages, never on how the two streams interleave
+on arrival: the live node and the offline bag command give the same numbers.
+
+Corrections ("-CP", the paper's three methods):
+- ``feedback``: after every update the attitude, velocity and position estimates correct the
+  strapdown, the bias estimates add to the compensation of the raw IMU data, and those states
+  are zeroed;
+- ``open_loop``: the strapdown runs uncorrected (biases compensated only by their initial
+  values, zero), the published solution is corrected on the fly, and at the end of alignment
+  the estimates are applied once.
+After ``align_duration_s`` (if > 0) the filter stops and the slave navigates free-inertially;
+the vertical channel is held at the last master height with zero vertical velocity.
+"""
+from __future__ import annotations
+
+import math
+from collections import deque
+from typing import Iterable
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from transfer_alignment.filters import make_filter
+from transfer_alignment.model import error_model as em
+from transfer_alignment.nav import attitude as att
+from transfer_alignment.nav import earth
+from transfer_alignment.nav.strapdown import Strapdown
+
+from . import params as P
+from .sync import MasterAt, MasterBuffer
+from .types import AlignmentOutput, AlignmentState, ImuSample, MasterNavSample, NavSolution
+
+DEG = math.pi / 180.0
+ARCMIN = DEG / 60.0
+MG = 9.80665e-3
+DEG_H = DEG / 3600.0
+
+#: Slave samples held while waiting for the first master sample, s of data.
+_WAIT_QUEUE_S = 2.0
+
+
+def _finite(*arrays) -> bool:
+    return all(np.all(np.isfinite(a)) for a in arrays)
+
+
+class Aligner:
+    """Transfer aligner of one slave IMU against one master INS.
+
+    ``params``: overrides of align/params.py (validated; ParameterError names a bad one).
+    Feed it with :meth:`add_slave_imu`, :meth:`add_master_nav` and optionally
+    :meth:`add_master_imu`; each returns the outputs of the epochs it completed.
+    """
+
+    def __init__(self, params: dict | None = None):
+        self.params = P.validate(params or {})
+        r, pch, y = (np.asarray(self.params["mounting_rpy_deg"]) * DEG).tolist()
+        self._C_mount_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+        self.counters: dict[str, int] = {}
+        self.last_rejection = ""
+        self._master = MasterBuffer(self.params["master_latency_s"])
+        self._pending: deque[ImuSample] = deque()
+        self._last_queued_t: float | None = None
+        self._master_gyro_flu: np.ndarray | None = None
+        self._restart("waiting for inputs", AlignmentState.WAITING)
+
+    # ------------------------------------------------------------------ intake
+    def add_slave_imu(self, s: ImuSample) -> list[AlignmentOutput]:
+        """Queue one slave IMU sample (FLU); process what the master now covers."""
+        if not (math.isfinite(s.t) and _finite(s.gyro_flu, s.accel_flu)):
+            return self._reject("slave_imu", "non-finite value")
+        if self._last_queued_t is not None and s.t <= self._last_queued_t:
+            return self._reject("slave_imu", "duplicate stamp" if s.t == self._last_queued_t
+                                else "out of order")
+        self._last_queued_t = s.t
+        self._count("slave_imu_received")
+        self._pending.append(s)
+        return self._drain()
+
+    def add_master_nav(self, m: MasterNavSample) -> list[AlignmentOutput]:
+        """Add one master navigation sample; process the slave samples it releases."""
+        if not (math.isfinite(m.t) and _finite(m.q_flu_enu, m.v_enu, [m.lat, m.lon, m.h])):
+            return self._reject("master_nav", "non-finite value")
+        if abs(float(np.linalg.norm(m.q_flu_enu)) - 1.0) > 1e-3:
+            return self._reject("master_nav", "quaternion not normalised")
+        reason = self._master.add(m)
+        if reason:
+            return self._reject("master_nav", reason)
+        self._count("master_nav_received")
+        return self._drain()
+
+    def add_master_imu(self, s: ImuSample) -> None:
+        """Master body rate (FLU), used for the lever-arm velocity term when available."""
+        if math.isfinite(s.t) and _finite(s.gyro_flu):
+            self._master_gyro_flu = np.asarray(s.gyro_flu, dtype=float)
+            self._count("master_imu_received")
+        else:
+            self._reject("master_imu", "non-finite value")
+
+    def flush(self) -> list[AlignmentOutput]:
+        """Process every queued slave sample (end of a recording: no more master will come)."""
+        outs: list[AlignmentOutput] = []
+        while self._pending:
+            outs += self._process(self._pending.popleft())
+        return outs
+
+    def run(self, events: Iterable[tuple[str, object]]) -> list[AlignmentOutput]:
+        """Feed ('slave_imu'|'master_nav'|'master_imu', sample) pairs, then flush."""
+        outs: list[AlignmentOutput] = []
+        for kind, sample in events:
+            if kind == "slave_imu":
+                outs += self.add_slave_imu(sample)
+            elif kind == "master_nav":
+                outs += self.add_master_nav(sample)
+            elif kind == "master_imu":
+                self.add_master_imu(sample)
+            else:
+                raise ValueError(f"unknown event kind {kind!r}")
+        return outs + self.flush()
+
+    # ------------------------------------------------------------------ control
+    def set_params(self, changes: dict) -> None:
+        """Apply live-changeable parameters (ParameterError for others or bad values)."""
+        for name in changes:
+            if not P.param(name).live:
+                raise P.ParameterError(name, "cannot change while running; restart the node")
+        self.params = P.validate(changes, base=self.params)
+        if self._filter is not None:
+            self._filter_params_changed()
+
+    def reset(self) -> None:
+        """Restart the alignment from the master at the next slave sample."""
+        self._count("resets")
+        self._restart("reset requested", AlignmentState.WAITING)
+
+    @property
+    def state(self) -> AlignmentState:
+        return self._state
+
+    # ------------------------------------------------------------------ internals
+    def _count(self, key: str, n: int = 1) -> None:
+        self.counters[key] = self.counters.get(key, 0) + n
+
+    def _reject(self, topic: str, reason: str) -> list[AlignmentOutput]:
+        self._count(f"{topic}_rejected")
+        self.last_rejection = f"{topic}: {reason}"
+        return []
+
+    def _restart(self, reason: str, state: AlignmentState) -> None:
+        self._sins: Strapdown | None = None
+        self._filter = None
+        self._state = state
+        self._reason = reason
+        self._t_prev: float | None = None
+        self._gyro_comp_rfu = [0.0, 0.0, 0.0]
+        self._accel_comp_rfu = [0.0, 0.0, 0.0]
+        self._R_applied = np.eye(3)
+        self._accel_sum_rfu = [0.0, 0.0, 0.0]
+        self._accel_n = 0
+        self._last_gyro_rfu = (0.0, 0.0, 0.0)
+        self._last_diag = None
+        self._aligned_since: float | None = None
+        self._xi = math.nan
+        self._innovation = np.full(5, np.nan)
+
+    def _drain(self) -> list[AlignmentOutput]:
+        outs: list[AlignmentOutput] = []
+        timeout = self.params["master_timeout_s"]
+        while self._pending:
+            t = self._pending[0].t
+            latest = self._master.latest_t
+            if latest is None:
+                # Nothing to start from: keep a bounded queue of the most recent samples.
+                while self._pending and self._pending[-1].t - self._pending[0].t > _WAIT_QUEUE_S:
+                    self._pending.popleft()
+                    self._count("slave_imu_dropped_waiting")
+                break
+            if t <= latest or t - latest > timeout:
+                outs += self._process(self._pending.popleft())
+            else:
+                break
+        return outs
+
+    def _initialise(self, s: ImuSample, m: MasterAt) -> None:
+        """Start the slave strapdown from the master at the slave stamp."""
+        p = self.params
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())
+        phi0 = np.asarray(p["init_attitude_error_deg"]) * DEG
+        C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
+        gyro_m_flu = self._mounting_flu() @ np.asarray(s.gyro_flu, float)
+        v, lat, lon, h = self._slave_point(m, C_m_flu, gyro_m_flu)
+        self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
+        self._filter = make_filter(p["filter"], np.zeros(em.N_STATES), self._initial_P(lat),
+                                   **self._filter_kwargs(lat))
+        self._t_prev = s.t
+        self._t_start = s.t
+        self._t_epoch = s.t
+        self._state = AlignmentState.ALIGNING
+        self._reason = ""
+        self._count("initialisations")
+
+    def _mounting_flu(self) -> np.ndarray:
+        """C from slave body to master body (FLU): yaw, pitch, roll of ``mounting_rpy_deg``
+        applied in that order about the master's z, y, x axes."""
+        return self._C_mount_flu
+
+    def _slave_point(self, m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray):
+        """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm
+        r (master FLU): v_s = v_m + C_m (w x r), p_s = p_m + C_m r."""
+        r = np.asarray(self.params["lever_arm_m"], dtype=float)
+        v = np.asarray(m.v_enu, float) + C_m_flu @ np.cross(gyro_m_flu, r)
+        d_enu = C_m_flu @ r
+        r_m, r_n = earth.radii(m.lat)
+        lat = m.lat + d_enu[1] / (r_m + m.h)
+        lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
+        return v, lat, lon, m.h + d_enu[2]
+
+    def _initial_P(self, lat: float) -> np.ndarray:
+        p = self.params
+        r_m, r_n = earth.radii(lat)
+        sd = np.array([
+            p["init_position_std_m"] / r_m, p["init_position_std_m"] / (r_n * math.cos(lat)),
+            p["init_velocity_std_m_s"], p["init_velocity_std_m_s"],
+            p["init_level_std_deg"] * DEG, p["init_level_std_deg"] * DEG,
+            p["init_yaw_std_deg"] * DEG,
+            p["init_accel_bias_std_mg"] * MG, p["init_accel_bias_std_mg"] * MG,
+            *(3 * [p["init_gyro_bias_std_deg_h"] * DEG_H]),
+        ])
+        self._initial_std = sd
+        return np.diag(sd ** 2)
+
+    def _filter_kwargs(self, lat: float) -> dict:
+        p = self.params
+        name = p["filter"]
+        if name == "kf":
+            return {}
+        kw = {"L": None if p["hinf_weighting"] == "identity" else np.diag(1.0 / self._initial_std)}
+        if name == "hinf":
+            kw["xi"] = p["xi"]
+        else:
+            kw.update(zeta=p["zeta"], sigma=p["sigma"], xi_min=p["xi_min"], xi_max=p["xi_max"],
+                      compensation_exponent=p["compensation_exponent"])
+        return kw
+
+    def _filter_params_changed(self) -> None:
+        """Push live filter constants into the running filter."""
+        f = self._filter
+        for key, value in self._filter_kwargs(self._sins.lat if self._sins else 0.0).items():
+            if key != "L" and hasattr(f, key):
+                setattr(f, key, value)
+
+    def _Qc(self) -> np.ndarray:
+        p = self.params
+        vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
+        arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
+        return np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+
+    def _R(self) -> np.ndarray:
+        p = self.params
+        sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+        return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+
+    def _process(self, s: ImuSample) -> list[AlignmentOutput]:
+        if self._sins is None:
+            m = self._master.at(s.t)
+            if m is None:
+                self._count("slave_imu_dropped_waiting")
+                return []
+            self._initialise(s, m)
+            return []
+        dt = s.t - self._t_prev
+        if dt > self.params["max_slave_gap_s"]:
+            self._count("slave_gaps_restarted")
+            self._restart(f"slave IMU gap of {dt:.3f} s", AlignmentState.WAITING)
+            return self._process(s)
+        g, a = s.gyro_flu, s.accel_flu
+        gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
+        # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
+        gyro = (-float(g[1]) - gc[0], float(g[0]) - gc[1], float(g[2]) - gc[2])
+        accel = (-float(a[1]) - ac[0], float(a[0]) - ac[1], float(a[2]) - ac[2])
+        self._sins.step(s.t, gyro, accel)
+        self._t_prev = s.t
+        self._last_gyro_rfu = gyro
+        sa = self._accel_sum_rfu
+        sa[0] += accel[0]
+        sa[1] += accel[1]
+        sa[2] += accel[2]
+        self._accel_n += 1
+        if s.t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt:
+            return [self._epoch(s.t)]
+        return []
+
+    def _epoch(self, t: float) -> AlignmentOutput:
+        T = t - self._t_epoch
+        self._t_epoch = t
+        sins = self._sins
+        C = sins.C_b_n
+        if self._state != AlignmentState.FREE_INERTIAL:
+            n = max(self._accel_n, 1)
+            f_enu = C @ (np.asarray(self._accel_sum_rfu) / n)
+            F = em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C)
+            G = em.noise_input_matrix(C)
+            Phi, Qd = em.discretise(F, G, self._Qc(), T)
+            self._filter.predict(Phi, Qd)
+            m = self._master.at(t)
+            if m is None:
+                age = t - (self._master.latest_t or -math.inf)
+                self._state = AlignmentState.DEGRADED
+                self._reason = f"master data stale ({age:.2f} s old)"
+                self._count("epochs_coasted")
+            else:
+                self._update(t, m)
+            if (self.params["align_duration_s"] > 0.0
+                    and t - self._t_start >= self.params["align_duration_s"]):
+                self._enter_free_inertial()
+        self._accel_sum_rfu = [0.0, 0.0, 0.0]
+        self._accel_n = 0
+        return self._output(t)
+
+    def _update(self, t: float, m: MasterAt) -> None:
+        sins = self._sins
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
+        gyro_m_flu = (self._master_gyro_flu if self._master_gyro_flu is not None
+                      else self._mounting_flu() @ gyro_s_flu)
+        v_ref, lat_ref, _, h_ref = self._slave_point(m, C_m_flu, gyro_m_flu)
+        C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())
+        # The states describe the strapdown as it runs (corrected by feedback or not).
+        z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                              self.params["attitude_measurement"])
+        diag = self._filter.update(z, H, self._R())
+        self._last_diag = diag
+        self._xi = diag.xi
+        self._innovation = np.asarray(diag.innovation, dtype=float)
+        sins.set_vertical(h_ref, float(v_ref[2]))
+        if not (_finite(self._filter.x, self._filter.P)):
+            self._count("filter_failures")
+            self._restart("filter produced non-finite numbers; restarting from the master",
+                          AlignmentState.FAILED)
+            return
+        if self.params["correction"] == "feedback":
+            self._feed_back()
+        self._update_state(t)
+
+    def _corrected_open_loop(self, C_b_n: np.ndarray, v_enu: np.ndarray):
+        """The strapdown solution corrected by the current states (identity after feedback)."""
+        if self.params["correction"] == "feedback" or self._filter is None:
+            return C_b_n, v_enu
+        x = self._filter.x
+        v = np.array(v_enu, dtype=float)
+        v[:2] -= x[2:4]
+        return att.correct_dcm(C_b_n, x[4:7]), v
+
+    def _feed_back(self) -> None:
+        """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
+        x = self._filter.x
+        sins = self._sins
+        sins.correct_attitude(x[4:7])
+        self._R_applied = att.dcm_from_rotvec(x[4:7]) @ self._R_applied
+        v = sins.v_enu.copy()
+        v[:2] -= x[2:4]
+        sins.set_velocity(v)
+        sins.set_position(sins.lat - x[0], sins.lon - x[1], sins.h)
+        for i in range(2):
+            self._accel_comp_rfu[i] += float(x[7 + i])
+        for i in range(3):
+            self._gyro_comp_rfu[i] += float(x[9 + i])
+        self._filter.x = np.zeros(em.N_STATES)
+
+    def _enter_free_inertial(self) -> None:
+        if self.params["correction"] == "open_loop":
+            self._feed_back()
+        self._state = AlignmentState.FREE_INERTIAL
+        self._reason = ""
+        self._sins.set_vertical(self._sins.h, 0.0)
+        self._count("free_inertial_entered")
+
+    def _update_state(self, t: float) -> None:
+        """ALIGNING -> ALIGNED when the misalignment standard deviations stay below their
+        thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
+        p = self.params
+        sd = np.sqrt(np.diag(self._filter.P)[4:7])
+        ok = (max(sd[0], sd[1]) < p["aligned_level_std_arcmin"] * ARCMIN
+              and sd[2] < p["aligned_yaw_std_arcmin"] * ARCMIN)
+        if not ok:
+            self._aligned_since = None
+            self._state = AlignmentState.ALIGNING
+        else:
+            if self._aligned_since is None:
+                self._aligned_since = t
+            self._state = (AlignmentState.ALIGNED if t - self._aligned_since >= p["aligned_hold_s"]
+                           else AlignmentState.ALIGNING)
+        self._reason = ""
+
+    def _output(self, t: float) -> AlignmentOutput:
+        sins = self._sins
+        f = self._filter
+        x = f.x if self._state != AlignmentState.FREE_INERTIAL else np.zeros(em.N_STATES)
+        sd = np.sqrt(np.maximum(np.diag(f.P), 0.0))
+        C_s, v_s = self._corrected_open_loop(sins.C_b_n, sins.v_enu)
+        lat, lon = sins.lat, sins.lon
+        if self.params["correction"] == "open_loop" and self._state != AlignmentState.FREE_INERTIAL:
+            lat, lon = lat - x[0], lon - x[1]
+        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[4:7]) @ self._R_applied)
+        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[9:12]
+        accel_rfu = np.array([self._accel_comp_rfu[0] + x[7], self._accel_comp_rfu[1] + x[8], 0.0])
+        nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
+                          sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
+        diag = dict(self.counters)
+        if self._last_diag is not None:
+            diag.update(self._last_diag.counts)
+        return AlignmentOutput(
+            t=t, state=self._state, phi_enu=phi,
+            gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
+            phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
+            accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
+            xi=self._xi, innovation=self._innovation, nav=nav, reason=self._reason,
+            diagnostics=diag)

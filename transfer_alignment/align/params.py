@@ -1,0 +1,198 @@
+"""The one parameter table of the aligner: the live node, the offline commands, the YAML file
+and the README all read it from here.
+
+Every parameter has a name (fixed ones from the interface contract: ``filter``, ``xi``,
+``align_duration_s``, ``lever_arm_m``, ``master_latency_s``), a default, a type, a range or a set
+of choices, a one-line description with its unit, and whether it may change while running.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+
+class ParameterError(ValueError):
+    """A parameter value is refused; ``name`` is the parameter's name."""
+
+    def __init__(self, name: str, message: str):
+        super().__init__(f"parameter '{name}': {message}")
+        self.name = name
+
+
+@dataclass(frozen=True)
+class Param:
+    """One parameter: ``kind`` is 'float', 'int', 'bool', 'str' or 'float[3]'."""
+
+    name: str
+    default: Any
+    kind: str
+    description: str
+    low: float | None = None
+    high: float | None = None
+    choices: tuple[str, ...] = ()
+    live: bool = False
+    #: low/high are exclusive bounds instead of inclusive.
+    open_low: bool = False
+
+    def validate(self, value: Any) -> Any:
+        """Return ``value`` converted to this parameter's type, or raise ParameterError."""
+        if self.kind == "float[3]":
+            try:
+                seq = [float(v) for v in value]
+            except (TypeError, ValueError):
+                raise ParameterError(self.name, f"expected 3 numbers, got {value!r}") from None
+            if len(seq) != 3:
+                raise ParameterError(self.name, f"expected 3 numbers, got {len(seq)}")
+            for v in seq:
+                self._check_range(v)
+            return seq
+        if self.kind == "bool":
+            if not isinstance(value, bool):
+                raise ParameterError(self.name, f"expected true or false, got {value!r}")
+            return value
+        if self.kind == "str":
+            if not isinstance(value, str):
+                raise ParameterError(self.name, f"expected a string, got {value!r}")
+            if self.choices and value not in self.choices:
+                raise ParameterError(self.name, f"{value!r} is not one of {', '.join(self.choices)}")
+            return value
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ParameterError(self.name, f"expected a number, got {value!r}")
+        if self.kind == "int":
+            if float(value) != int(value):
+                raise ParameterError(self.name, f"expected an integer, got {value!r}")
+            value = int(value)
+        else:
+            value = float(value)
+        self._check_range(value)
+        return value
+
+    def _check_range(self, v: float) -> None:
+        if not math.isfinite(v):
+            raise ParameterError(self.name, f"must be finite, got {v}")
+        if self.low is not None and (v <= self.low if self.open_low else v < self.low):
+            op = ">" if self.open_low else ">="
+            raise ParameterError(self.name, f"must be {op} {self.low}, got {v}")
+        if self.high is not None and v > self.high:
+            raise ParameterError(self.name, f"must be <= {self.high}, got {v}")
+
+    @property
+    def range_text(self) -> str:
+        """Human-readable range for tables and descriptors."""
+        if self.choices:
+            return " | ".join(self.choices)
+        if self.low is None and self.high is None:
+            return ""
+        lo = "-inf" if self.low is None else f"{self.low:g}"
+        hi = "inf" if self.high is None else f"{self.high:g}"
+        return f"{'(' if self.open_low else '['}{lo}, {hi}]"
+
+
+PARAMETERS: tuple[Param, ...] = (
+    # --- contract names -------------------------------------------------------------------
+    Param("filter", "achinf", "str", "error filter: Kalman, fixed-xi H-infinity or adaptive "
+          "compensation H-infinity", choices=("kf", "hinf", "achinf")),
+    Param("xi", 1.89, "float", "fixed robustness factor xi of the 'hinf' filter", 0.0, 1e12,
+          live=True, open_low=True),
+    Param("align_duration_s", 0.0, "float", "seconds of alignment after which the estimates are "
+          "applied once and the slave navigates free-inertially; 0 aligns continuously", 0.0, 1e7),
+    Param("lever_arm_m", [0.0, 0.0, 0.0], "float[3]", "slave IMU position relative to the master "
+          "IMU in the master body frame (FLU), m", -1000.0, 1000.0),
+    Param("master_latency_s", 0.0, "float", "how much older the master data are than their "
+          "stamps say, s", 0.0, 10.0),
+    # --- adaptive H-infinity --------------------------------------------------------------
+    Param("zeta", 50.0, "float", "adaptation constant zeta of Eq. 52 (larger: xi larger, "
+          "closer to Kalman)", 0.0, 1e12, live=True, open_low=True),
+    Param("sigma", 1.0, "float", "gain coefficient sigma of the compensation, Eq. 47", 0.0, 1e6,
+          live=True, open_low=True),
+    Param("xi_min", 0.5, "float", "lower bound of the adaptive xi", 0.0, 1e12, live=True,
+          open_low=True),
+    Param("xi_max", 1e3, "float", "upper bound of the adaptive xi", 0.0, 1e12, live=True,
+          open_low=True),
+    Param("compensation_exponent", 2.0, "float", "p in C_P = xi^-p P_z of Eq. 48 (the OCR lost "
+          "the exponent)", 0.0, 10.0, live=True),
+    Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity (the paper) "
+          "or 1/initial standard deviation per state (normalised states)",
+          choices=("identity", "initial_std")),
+    # --- filter set-up --------------------------------------------------------------------
+    Param("update_rate_hz", 10.0, "float", "measurement update rate, Hz (at most the slave rate)",
+          0.01, 1000.0, live=True),
+    Param("attitude_measurement", "euler", "str", "attitude residual: Euler angle differences "
+          "(the paper's Eq. 18) or small-angle DCM (no Euler singularity)",
+          choices=("euler", "dcm")),
+    Param("correction", "feedback", "str", "feedback: estimates fed back into the slave "
+          "navigation and IMU compensation at every update; open_loop: the slave runs "
+          "uncorrected and the estimates are applied once at the end of alignment",
+          choices=("feedback", "open_loop")),
+    Param("velocity_noise_m_s", 0.05, "float", "standard deviation of the velocity match "
+          "noise (master error, lever arm, flexure), m/s", 0.0, 100.0, live=True, open_low=True),
+    Param("attitude_noise_deg", 0.01, "float", "standard deviation of the attitude match noise "
+          "(master error, flexure, vibration), deg", 0.0, 90.0, live=True, open_low=True),
+    Param("gyro_noise_deg_rt_h", 0.05, "float", "slave gyro angle random walk for the process "
+          "noise, deg/sqrt(h)", 0.0, 1e3, live=True, open_low=True),
+    Param("accel_noise_ug_rt_hz", 50.0, "float", "slave accelerometer velocity random walk for "
+          "the process noise, ug/sqrt(Hz)", 0.0, 1e6, live=True, open_low=True),
+    Param("init_position_std_m", 5.0, "float", "initial position error standard deviation, m",
+          0.0, 1e6, open_low=True),
+    Param("init_velocity_std_m_s", 0.1, "float", "initial velocity error standard deviation, "
+          "m/s", 0.0, 1e3, open_low=True),
+    Param("init_level_std_deg", 0.5, "float", "initial east/north misalignment standard "
+          "deviation, deg", 0.0, 90.0, open_low=True),
+    Param("init_yaw_std_deg", 1.0, "float", "initial up (yaw) misalignment standard deviation, "
+          "deg", 0.0, 180.0, open_low=True),
+    Param("init_accel_bias_std_mg", 0.2, "float", "initial accelerometer bias standard "
+          "deviation, mg", 0.0, 1e3, open_low=True),
+    Param("init_gyro_bias_std_deg_h", 2.0, "float", "initial gyro drift standard deviation, "
+          "deg/h", 0.0, 1e5, open_low=True),
+    Param("init_attitude_error_deg", [0.0, 0.0, 0.0], "float[3]", "deliberate error of the "
+          "slave's initial attitude (misalignment phi, ENU, deg) for convergence tests and the "
+          "paper's experiment; 0 in operation", -180.0, 180.0),
+    Param("mounting_rpy_deg", [0.0, 0.0, 0.0], "float[3]", "known nominal rotation of the slave "
+          "body relative to the master body (roll, pitch, yaw about the master FLU axes, deg)",
+          -180.0, 180.0),
+    # --- time and input handling ----------------------------------------------------------
+    Param("master_timeout_s", 0.5, "float", "master data older than this (slave stamp minus "
+          "latest master stamp) make the filter coast: state DEGRADED", 0.0, 60.0,
+          live=True, open_low=True),
+    Param("max_slave_gap_s", 0.1, "float", "slave IMU gaps up to this are bridged by one longer "
+          "step; longer gaps restart the alignment from the master", 0.0, 60.0, live=True,
+          open_low=True),
+    # --- convergence criterion ------------------------------------------------------------
+    Param("aligned_level_std_arcmin", 0.5, "float", "ALIGNED needs the east and north "
+          "misalignment standard deviations below this, arcmin", 0.0, 1e4, live=True,
+          open_low=True),
+    Param("aligned_yaw_std_arcmin", 3.0, "float", "ALIGNED needs the up misalignment standard "
+          "deviation below this, arcmin", 0.0, 1e4, live=True, open_low=True),
+    Param("aligned_hold_s", 5.0, "float", "the criteria must hold this long before ALIGNED, s",
+          0.0, 1e4, live=True),
+)
+
+_BY_NAME = {p.name: p for p in PARAMETERS}
+
+
+def param(name: str) -> Param:
+    """The parameter of that name (KeyError naming it otherwise)."""
+    try:
+        return _BY_NAME[name]
+    except KeyError:
+        raise ParameterError(name, "unknown parameter") from None
+
+
+def defaults() -> dict[str, Any]:
+    """All parameters at their defaults (fresh copies of lists)."""
+    return {p.name: (list(p.default) if isinstance(p.default, list) else p.default)
+            for p in PARAMETERS}
+
+
+def validate(values: dict[str, Any], base: dict[str, Any] | None = None) -> dict[str, Any]:
+    """Merge ``values`` over ``base`` (defaults if None), validate each and their consistency.
+
+    Unknown names and bad values raise ParameterError naming the parameter."""
+    out = dict(defaults() if base is None else base)
+    for name, value in values.items():
+        out[name] = param(name).validate(value)
+    if out["xi_min"] > out["xi_max"]:
+        raise ParameterError("xi_min", f"must not exceed xi_max ({out['xi_min']} > "
+                             f"{out['xi_max']})")
+    return out

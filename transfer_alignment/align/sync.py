@@ -1,0 +1,107 @@
+"""The master buffer: time-ordered master navigation samples, interpolated to slave stamps.
+
+``message_filters`` is not available on PyPI, and an approximate-time pairing would be wrong
+for a 200 Hz slave against a 10-50 Hz master anyway: the slave's stamp is the time of validity,
+so the master is interpolated to it (attitude by slerp, velocity and position linearly).
+Master stamps are shifted by the configured latency first (``t_valid = stamp - latency``).
+"""
+from __future__ import annotations
+
+import bisect
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from .types import MasterNavSample
+
+
+@dataclass(frozen=True)
+class MasterAt:
+    """The master interpolated to time ``t`` (s): FLU->ENU quaternion xyzw, v_enu (m/s),
+    geodetic position (rad, rad, m)."""
+
+    t: float
+    q_flu_enu: np.ndarray
+    v_enu: np.ndarray
+    lat: float
+    lon: float
+    h: float
+
+
+def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:
+    """Spherical interpolation of unit quaternions (xyzw) at fraction ``u`` in [0, 1]."""
+    d = float(q0 @ q1)
+    if d < 0.0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + u * (q1 - q0)
+    else:
+        a = math.acos(d)
+        s = math.sin(a)
+        q = (math.sin((1.0 - u) * a) / s) * q0 + (math.sin(u * a) / s) * q1
+    return q / math.sqrt(float(q @ q))
+
+
+class MasterBuffer:
+    """Master samples in stamp order over a sliding window of ``window_s`` seconds."""
+
+    def __init__(self, latency_s: float = 0.0, window_s: float = 10.0):
+        self.latency_s = latency_s
+        self.window_s = window_s
+        self._t: list[float] = []
+        self._samples: list[MasterNavSample] = []
+
+    def __len__(self) -> int:
+        return len(self._t)
+
+    def clear(self) -> None:
+        self._t.clear()
+        self._samples.clear()
+
+    @property
+    def latest_t(self) -> float | None:
+        """Latest time of validity held (s), None if empty."""
+        return self._t[-1] if self._t else None
+
+    @property
+    def earliest_t(self) -> float | None:
+        return self._t[0] if self._t else None
+
+    def add(self, sample: MasterNavSample) -> str:
+        """Insert a sample; returns '' or the reason it was refused ('duplicate stamp',
+        'out of order')."""
+        t = sample.t - self.latency_s
+        if self._t:
+            if t == self._t[-1]:
+                return "duplicate stamp"
+            if t < self._t[-1]:
+                return "out of order"
+        self._t.append(t)
+        self._samples.append(sample)
+        cut = bisect.bisect_left(self._t, t - self.window_s)
+        if cut > 0:
+            del self._t[:cut]
+            del self._samples[:cut]
+        return ""
+
+    def covers(self, t: float) -> bool:
+        """True when ``t`` lies within the held samples (interpolation possible)."""
+        return bool(self._t) and self._t[0] <= t <= self._t[-1]
+
+    def at(self, t: float) -> MasterAt | None:
+        """The master interpolated to ``t`` (time of validity, s), None if not covered."""
+        if not self.covers(t):
+            return None
+        i = bisect.bisect_left(self._t, t)
+        if self._t[i] == t:
+            s = self._samples[i]
+            return MasterAt(t, np.asarray(s.q_flu_enu, float), np.asarray(s.v_enu, float),
+                            s.lat, s.lon, s.h)
+        t0, t1 = self._t[i - 1], self._t[i]
+        s0, s1 = self._samples[i - 1], self._samples[i]
+        u = (t - t0) / (t1 - t0)
+        q = slerp(np.asarray(s0.q_flu_enu, float), np.asarray(s1.q_flu_enu, float), u)
+        v = (1.0 - u) * np.asarray(s0.v_enu, float) + u * np.asarray(s1.v_enu, float)
+        return MasterAt(t, q, v, s0.lat + u * (s1.lat - s0.lat),
+                        s0.lon + u * (s1.lon - s0.lon), s0.h + u * (s1.h - s0.h))
