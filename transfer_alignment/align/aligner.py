@@ -203,7 +203,7 @@ class Aligner:
         v, lat, lon, h = self._slave_point(m, C_m_flu, gyro_m_flu)
         self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
         self._filter = make_filter(p["filter"], np.zeros(em.N_STATES), self._initial_P(lat),
-                                   **self._filter_kwargs(lat))
+                                   **self._filter_kwargs())
         self._t_prev = s.t
         self._t_start = s.t
         self._t_epoch = s.t
@@ -241,24 +241,23 @@ class Aligner:
         self._initial_std = sd
         return np.diag(sd ** 2)
 
-    def _filter_kwargs(self, lat: float) -> dict:
+    def _filter_kwargs(self) -> dict:
+        """Constructor arguments of the chosen filter from the parameters."""
         p = self.params
         name = p["filter"]
         if name == "kf":
             return {}
-        kw = {"L": None if p["hinf_weighting"] == "identity" else np.diag(1.0 / self._initial_std)}
         if name == "hinf":
-            kw["xi"] = p["xi"]
-        else:
-            kw.update(zeta=p["zeta"], sigma=p["sigma"], xi_min=p["xi_min"], xi_max=p["xi_max"],
-                      compensation_exponent=p["compensation_exponent"])
-        return kw
+            return {"xi": p["xi"], "hinf_weighting": p["hinf_weighting"]}
+        return {"zeta": p["zeta"], "sigma": p["sigma"], "xi_min": p["xi_min"],
+                "xi_max": p["xi_max"], "compensation_exponent": p["compensation_exponent"],
+                "order": p["adapt_order"], "hinf_weighting": p["hinf_weighting"]}
 
     def _filter_params_changed(self) -> None:
         """Push live filter constants into the running filter."""
         f = self._filter
-        for key, value in self._filter_kwargs(self._sins.lat if self._sins else 0.0).items():
-            if key != "L" and hasattr(f, key):
+        for key, value in self._filter_kwargs().items():
+            if P.param(key if key != "order" else "adapt_order").live:
                 setattr(f, key, value)
 
     def _Qc(self) -> np.ndarray:

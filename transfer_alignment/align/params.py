@@ -112,6 +112,9 @@ PARAMETERS: tuple[Param, ...] = (
           open_low=True),
     Param("compensation_exponent", 2.0, "float", "p in C_P = xi^-p P_z of Eq. 48 (the OCR lost "
           "the exponent)", 0.0, 10.0, live=True),
+    Param("adapt_order", "adapt_first", "str", "adapt xi (Eqs. 51-52) before the positivity "
+          "check of Eq. 43 (then the check fails only when a bound clips xi) or check with the "
+          "previous xi first", choices=("adapt_first", "check_first")),
     Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity (the paper) "
           "or 1/initial standard deviation per state (normalised states)",
           choices=("identity", "initial_std")),

@@ -116,8 +116,15 @@ def dcm_from_rotvec(rv) -> np.ndarray:
 
 
 def rotvec_from_dcm(C) -> np.ndarray:
-    """Rotation vector (rad) of a rotation matrix."""
-    return Rotation.from_matrix(np.asarray(C)).as_rotvec()
+    """Rotation vector (rad) of a rotation matrix (log map; scipy near pi)."""
+    C = np.asarray(C, dtype=float)
+    c = 0.5 * (C[0, 0] + C[1, 1] + C[2, 2] - 1.0)
+    w = 0.5 * np.array([C[2, 1] - C[1, 2], C[0, 2] - C[2, 0], C[1, 0] - C[0, 1]])
+    if c < -0.99:
+        return Rotation.from_matrix(C).as_rotvec()
+    s = math.sqrt(float(w @ w))
+    a = math.atan2(s, max(-1.0, min(1.0, c)))
+    return w * (a / s) if s > 1e-12 else w
 
 
 def misalignment(C_b_n_computed, C_b_n_true) -> np.ndarray:
