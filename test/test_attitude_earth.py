@@ -99,3 +99,16 @@ def test_local_enu_of_a_small_offset():
     p = earth.local_enu(lat0 + 100.0 / r_m, lon0 + 50.0 / (r_n * math.cos(lat0)), 10.0,
                         (lat0, lon0, 0.0))
     np.testing.assert_allclose(p, [50.0, 100.0, 10.0], atol=2e-3)
+
+
+def test_quaternion_dcm_conversions_match_scipy_in_every_branch():
+    rots = list(Rotation.random(200, random_state=11))
+    # Rotations of about pi about each axis exercise every branch of Shepperd's method.
+    rots += [Rotation.from_rotvec(np.eye(3)[k] * (math.pi - 1e-3)) for k in range(3)]
+    for r in rots:
+        q = r.as_quat()
+        np.testing.assert_allclose(att.dcm_from_quat(q), r.as_matrix(), atol=1e-12)
+        got = att.quat_from_dcm(r.as_matrix())
+        assert min(np.abs(got - q).max(), np.abs(got + q).max()) < 1e-12
+    with pytest.raises(ValueError):
+        att.dcm_from_quat([0.0, 0.0, 0.0, 0.0])

@@ -55,6 +55,12 @@ def _finite(*arrays) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays)
 
 
+def _floats3(v) -> tuple[float, float, float]:
+    """A 3-vector as a tuple of Python floats (the per-sample path avoids numpy)."""
+    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
+    return float(x), float(y), float(z)
+
+
 class Aligner:
     """Transfer aligner of one slave IMU against one master INS.
 
@@ -78,8 +84,11 @@ class Aligner:
     # ------------------------------------------------------------------ intake
     def add_slave_imu(self, s: ImuSample) -> list[AlignmentOutput]:
         """Queue one slave IMU sample (FLU); process what the master now covers."""
-        if not (math.isfinite(s.t) and _finite(s.gyro_flu, s.accel_flu)):
+        g, a = _floats3(s.gyro_flu), _floats3(s.accel_flu)
+        # A sum of finite floats is finite unless it overflows: one cheap test for NaN and Inf.
+        if not math.isfinite(s.t + g[0] + g[1] + g[2] + a[0] + a[1] + a[2]):
             return self._reject("slave_imu", "non-finite value")
+        s = ImuSample(s.t, g, a)
         if self._last_queued_t is not None and s.t <= self._last_queued_t:
             return self._reject("slave_imu", "duplicate stamp" if s.t == self._last_queued_t
                                 else "out of order")
@@ -287,8 +296,8 @@ class Aligner:
         g, a = s.gyro_flu, s.accel_flu
         gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
         # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
-        gyro = (-float(g[1]) - gc[0], float(g[0]) - gc[1], float(g[2]) - gc[2])
-        accel = (-float(a[1]) - ac[0], float(a[0]) - ac[1], float(a[2]) - ac[2])
+        gyro = (-g[1] - gc[0], g[0] - gc[1], g[2] - gc[2])
+        accel = (-a[1] - ac[0], a[0] - ac[1], a[2] - ac[2])
         self._sins.step(s.t, gyro, accel)
         self._t_prev = s.t
         self._last_gyro_rfu = gyro

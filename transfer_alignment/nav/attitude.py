@@ -36,14 +36,12 @@ P_FLU_RFU = P_RFU_FLU.T.copy()
 
 def flu_to_rfu(v_flu) -> np.ndarray:
     """Body vector(s) (..., 3) from FLU to RFU axes."""
-    v = np.asarray(v_flu, dtype=float)
-    return np.stack([-v[..., 1], v[..., 0], v[..., 2]], axis=-1)
+    return np.asarray(v_flu, dtype=float) @ P_FLU_RFU
 
 
 def rfu_to_flu(v_rfu) -> np.ndarray:
     """Body vector(s) (..., 3) from RFU to FLU axes."""
-    v = np.asarray(v_rfu, dtype=float)
-    return np.stack([v[..., 1], -v[..., 0], v[..., 2]], axis=-1)
+    return np.asarray(v_rfu, dtype=float) @ P_RFU_FLU
 
 
 def dcm_rfu_from_flu(C_flu_n) -> np.ndarray:
@@ -95,14 +93,41 @@ def heading_from_yaw(yaw):
 
 
 def quat_from_dcm(C_b_n) -> np.ndarray:
-    """Scalar-last quaternion [x, y, z, w] (body to nav) of a DCM, with w >= 0."""
-    q = Rotation.from_matrix(np.asarray(C_b_n)).as_quat()
-    return -q if q[3] < 0 else q
+    """Scalar-last quaternion [x, y, z, w] (body to nav) of a rotation matrix, with w >= 0
+    (Shepperd's method: the largest of the four squared components first)."""
+    (a, b, c), (d, e, f), (g, h, i) = np.asarray(C_b_n, dtype=float).tolist()
+    tr = a + e + i
+    k = max(tr, a, e, i)
+    if k == tr:
+        w = 0.5 * math.sqrt(max(1.0 + tr, 0.0))
+        q = ((h - f) / (4 * w), (c - g) / (4 * w), (d - b) / (4 * w), w)
+    elif k == a:
+        x = 0.5 * math.sqrt(max(1.0 + a - e - i, 0.0))
+        q = (x, (b + d) / (4 * x), (c + g) / (4 * x), (h - f) / (4 * x))
+    elif k == e:
+        y = 0.5 * math.sqrt(max(1.0 - a + e - i, 0.0))
+        q = ((b + d) / (4 * y), y, (f + h) / (4 * y), (c - g) / (4 * y))
+    else:
+        z = 0.5 * math.sqrt(max(1.0 - a - e + i, 0.0))
+        q = ((c + g) / (4 * z), (f + h) / (4 * z), z, (d - b) / (4 * z))
+    out = np.array(q)
+    out /= math.sqrt(float(out @ out))
+    return -out if out[3] < 0 else out
 
 
 def dcm_from_quat(q_xyzw) -> np.ndarray:
     """DCM body to nav of a scalar-last quaternion (normalised on the way)."""
-    return Rotation.from_quat(np.asarray(q_xyzw, dtype=float)).as_matrix()
+    x, y, z, w = (float(c) for c in q_xyzw)
+    n = x * x + y * y + z * z + w * w
+    if not n > 0.0:
+        raise ValueError(f"quaternion {q_xyzw!r} has no direction")
+    s = 2.0 / n
+    xx, yy, zz = s * x * x, s * y * y, s * z * z
+    xy, xz, yz = s * x * y, s * x * z, s * y * z
+    wx, wy, wz = s * w * x, s * w * y, s * w * z
+    return np.array([[1.0 - yy - zz, xy - wz, xz + wy],
+                     [xy + wz, 1.0 - xx - zz, yz - wx],
+                     [xz - wy, yz + wx, 1.0 - xx - yy]])
 
 
 def dcm_from_rotvec(rv) -> np.ndarray:
