@@ -86,3 +86,11 @@ def test_every_parameter_has_description_and_valid_default():
     for p in P.PARAMETERS:
         assert len(p.description) > 15, p.name
         assert p.validate(p.default) == p.default
+
+
+def test_no_interpolation_across_a_master_gap():
+    buf = MasterBuffer(max_gap_s=0.5)
+    buf.add(_sample(1.0, 0.0))
+    buf.add(_sample(3.0, 0.0))
+    assert buf.covers(2.0) and buf.at(2.0) is None
+    assert buf.at(3.0) is not None

@@ -75,7 +75,8 @@ class Aligner:
         self._C_mount_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
         self.counters: dict[str, int] = {}
         self.last_rejection = ""
-        self._master = MasterBuffer(self.params["master_latency_s"])
+        self._master = MasterBuffer(self.params["master_latency_s"],
+                                    max_gap_s=self.params["master_timeout_s"])
         self._pending: deque[ImuSample] = deque()
         self._last_queued_t: float | None = None
         self._master_gyro_flu: np.ndarray | None = None
@@ -145,6 +146,7 @@ class Aligner:
             if not P.param(name).live:
                 raise P.ParameterError(name, "cannot change while running; restart the node")
         self.params = P.validate(changes, base=self.params)
+        self._master.max_gap_s = self.params["master_timeout_s"]
         if self._filter is not None:
             self._filter_params_changed()
 

@@ -46,9 +46,12 @@ def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:
 class MasterBuffer:
     """Master samples in stamp order over a sliding window of ``window_s`` seconds."""
 
-    def __init__(self, latency_s: float = 0.0, window_s: float = 10.0):
+    def __init__(self, latency_s: float = 0.0, window_s: float = 10.0,
+                 max_gap_s: float = math.inf):
         self.latency_s = latency_s
         self.window_s = window_s
+        #: never interpolate across master samples further apart than this (s).
+        self.max_gap_s = max_gap_s
         self._t: list[float] = []
         self._samples: list[MasterNavSample] = []
 
@@ -90,7 +93,8 @@ class MasterBuffer:
         return bool(self._t) and self._t[0] <= t <= self._t[-1]
 
     def at(self, t: float) -> MasterAt | None:
-        """The master interpolated to ``t`` (time of validity, s), None if not covered."""
+        """The master interpolated to ``t`` (time of validity, s); None if not covered or if
+        the bracketing samples are more than ``max_gap_s`` apart."""
         if not self.covers(t):
             return None
         i = bisect.bisect_left(self._t, t)
@@ -99,6 +103,8 @@ class MasterBuffer:
             return MasterAt(t, np.asarray(s.q_flu_enu, float), np.asarray(s.v_enu, float),
                             s.lat, s.lon, s.h)
         t0, t1 = self._t[i - 1], self._t[i]
+        if t1 - t0 > self.max_gap_s:
+            return None
         s0, s1 = self._samples[i - 1], self._samples[i]
         u = (t - t0) / (t1 - t0)
         q = slerp(np.asarray(s0.q_flu_enu, float), np.asarray(s1.q_flu_enu, float), u)
