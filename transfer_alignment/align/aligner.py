@@ -55,10 +55,13 @@ def _finite(*arrays) -> bool:
     return all(np.all(np.isfinite(a)) for a in arrays)
 
 
-def _floats3(v) -> tuple[float, float, float]:
-    """A 3-vector as a tuple of Python floats (the per-sample path avoids numpy)."""
-    x, y, z = v.tolist() if isinstance(v, np.ndarray) else v
-    return float(x), float(y), float(z)
+def _floats(v, n: int) -> tuple[float, ...]:
+    """An n-vector as a tuple of Python floats (the per-sample path avoids numpy calls);
+    ValueError if it has another length."""
+    out = tuple(float(c) for c in (v.tolist() if isinstance(v, np.ndarray) else v))
+    if len(out) != n:
+        raise ValueError(f"expected {n} components, got {len(out)}")
+    return out
 
 
 class Aligner:
@@ -73,6 +76,7 @@ class Aligner:
         self.params = P.validate(params or {})
         r, pch, y = (np.asarray(self.params["mounting_rpy_deg"]) * DEG).tolist()
         self._C_mount_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+        self._lever_arm_m = np.asarray(self.params["lever_arm_m"], dtype=float)
         self.counters: dict[str, int] = {}
         self.last_rejection = ""
         self._master = MasterBuffer(self.params["master_latency_s"],
@@ -85,7 +89,10 @@ class Aligner:
     # ------------------------------------------------------------------ intake
     def add_slave_imu(self, s: ImuSample) -> list[AlignmentOutput]:
         """Queue one slave IMU sample (FLU); process what the master now covers."""
-        g, a = _floats3(s.gyro_flu), _floats3(s.accel_flu)
+        try:
+            g, a = _floats(s.gyro_flu, 3), _floats(s.accel_flu, 3)
+        except (TypeError, ValueError):
+            return self._reject("slave_imu", "wrong array size or type")
         # A sum of finite floats is finite unless it overflows: one cheap test for NaN and Inf.
         if not math.isfinite(s.t + g[0] + g[1] + g[2] + a[0] + a[1] + a[2]):
             return self._reject("slave_imu", "non-finite value")
@@ -100,9 +107,14 @@ class Aligner:
 
     def add_master_nav(self, m: MasterNavSample) -> list[AlignmentOutput]:
         """Add one master navigation sample; process the slave samples it releases."""
-        if not (math.isfinite(m.t) and _finite(m.q_flu_enu, m.v_enu, [m.lat, m.lon, m.h])):
+        try:
+            qx, qy, qz, qw = _floats(m.q_flu_enu, 4)
+            ve, vn, vu = _floats(m.v_enu, 3)
+        except (TypeError, ValueError):
+            return self._reject("master_nav", "wrong array size or type")
+        if not math.isfinite(m.t + qx + qy + qz + qw + ve + vn + vu + m.lat + m.lon + m.h):
             return self._reject("master_nav", "non-finite value")
-        if abs(float(np.linalg.norm(m.q_flu_enu)) - 1.0) > 1e-3:
+        if abs(qx * qx + qy * qy + qz * qz + qw * qw - 1.0) > 2e-3:
             return self._reject("master_nav", "quaternion not normalised")
         reason = self._master.add(m)
         if reason:
@@ -112,8 +124,12 @@ class Aligner:
 
     def add_master_imu(self, s: ImuSample) -> None:
         """Master body rate (FLU), used for the lever-arm velocity term when available."""
-        if math.isfinite(s.t) and _finite(s.gyro_flu):
-            self._master_gyro_flu = np.asarray(s.gyro_flu, dtype=float)
+        try:
+            g = _floats(s.gyro_flu, 3)
+        except (TypeError, ValueError):
+            g = (math.nan,)
+        if math.isfinite(s.t + sum(g)):
+            self._master_gyro_flu = np.array(g)
             self._count("master_imu_received")
         else:
             self._reject("master_imu", "non-finite value")
@@ -230,8 +246,13 @@ class Aligner:
     def _slave_point(self, m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray):
         """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm
         r (master FLU): v_s = v_m + C_m (w x r), p_s = p_m + C_m r."""
-        r = np.asarray(self.params["lever_arm_m"], dtype=float)
-        v = np.asarray(m.v_enu, float) + C_m_flu @ np.cross(gyro_m_flu, r)
+        r = self._lever_arm_m
+        if not r.any():
+            return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
+        w = gyro_m_flu
+        w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                          w[0] * r[1] - w[1] * r[0]])
+        v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
         d_enu = C_m_flu @ r
         r_m, r_n = earth.radii(m.lat)
         lat = m.lat + d_enu[1] / (r_m + m.h)
