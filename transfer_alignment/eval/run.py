@@ -9,8 +9,7 @@ import numpy as np
 
 from transfer_alignment.align import params as P
 from transfer_alignment.align.aligner import Aligner
-from transfer_alignment.align.types import (AlignmentOutput, AlignmentState, ImuSample,
-                                            MasterNavSample)
+from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 
 from . import metrics
 
@@ -38,13 +37,8 @@ def load_params(params_file: str | None, overrides: dict) -> dict:
 
 def flight_events(flight) -> Iterator[tuple[str, object]]:
     """A simulated flight as the aligner's input events, in the order a consumer receives them."""
-    for kind, stamp, payload in flight.events():
-        if kind == "master_nav":
-            q, v, lat, lon, h = payload
-            yield kind, MasterNavSample(stamp, q, v, lat, lon, h)
-        else:
-            gyro, accel = payload
-            yield kind, ImuSample(stamp, gyro, accel)
+    for kind, _, sample in flight.events():
+        yield kind, sample
 
 
 def align_flight(flight, params: dict, progress: bool = False) -> list[AlignmentOutput]:
