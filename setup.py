@@ -1,9 +1,22 @@
 """ament_python package and plain Python project in one (see README)."""
+import os
 from glob import glob
 
 from setuptools import find_packages, setup
 
 PACKAGE = "transfer_alignment"
+
+
+def tree(folder):
+    """data_files entries installing every file under ``folder`` into share/<package>/, keeping
+    the sub-folders (a rosbag2 is a folder of files)."""
+    entries = {}
+    for path in sorted(glob(os.path.join(folder, "**", "*"), recursive=True)):
+        if os.path.isfile(path):
+            target = os.path.join("share", PACKAGE, os.path.dirname(path))
+            entries.setdefault(target, []).append(path)
+    return sorted(entries.items())
+
 
 setup(
     name=PACKAGE,
@@ -15,8 +28,7 @@ setup(
         ("share/" + PACKAGE + "/config", glob("config/*.yaml")),
         ("share/" + PACKAGE + "/config/scenarios", glob("config/scenarios/*.yaml")),
         ("share/" + PACKAGE + "/launch", glob("launch/*.launch.py")),
-        ("share/" + PACKAGE + "/bags", glob("bags/**/*", recursive=True)),
-    ],
+    ] + tree("bags"),
     package_data={PACKAGE: ["py.typed"]},
     install_requires=["setuptools", "numpy", "scipy", "pyyaml"],
     zip_safe=True,

@@ -1,0 +1,193 @@
+"""Diagnostics of the alignment (REP-107), without diagnostic_updater.
+
+Level of each status word (the contract's "OK, WARN, ERROR, STALE"):
+    WAITING -> STALE (inputs missing: nothing to judge yet), ALIGNING / ALIGNED / FREE_INERTIAL
+    -> OK, DEGRADED -> WARN (an input stale or rejected, the filter coasts), FAILED -> ERROR.
+The status ``message`` is the word alone; the why is the ``reason`` value.
+
+Key/values of an alignment status, in this order: ``filter``, ``reason``, ``stamp_s``, ``xi``,
+``innovation`` (slave minus master: dVE, dVN in m/s, then the attitude residuals in rad),
+``compensations`` (adaptive filter P_cp replacements so far), the estimates and their standard
+deviations in the units of the parameter table (misalignment ENU arcmin, gyro drift FLU deg/h,
+accelerometer bias FLU mg), then the aligner's counters, then whatever the node adds (input
+ages and counts from :class:`InputCounters`, keyed ``"<topic> <what>"``).
+"""
+from __future__ import annotations
+
+import enum
+import math
+from typing import Any, Mapping
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rclpy.node import Node
+
+from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
+from transfer_alignment.align.types import AlignmentOutput, AlignmentState
+
+from .qos import output_qos
+
+LEVELS: dict[AlignmentState, bytes] = {
+    AlignmentState.WAITING: DiagnosticStatus.STALE,
+    AlignmentState.ALIGNING: DiagnosticStatus.OK,
+    AlignmentState.ALIGNED: DiagnosticStatus.OK,
+    AlignmentState.FREE_INERTIAL: DiagnosticStatus.OK,
+    AlignmentState.DEGRADED: DiagnosticStatus.WARN,
+    AlignmentState.FAILED: DiagnosticStatus.ERROR,
+}
+
+
+def status_name(node: Node, task: str = "alignment") -> str:
+    """REP-107 status name "<node>: <task>", the node with its namespace (unique per graph)."""
+    return f"{node.get_fully_qualified_name().lstrip('/')}: {task}"
+
+
+def format_value(value: Any) -> str:
+    """A diagnostic value as text: floats with 6 significant digits, vectors as [a, b, c]."""
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, enum.Enum):
+        return str(value.value)
+    if isinstance(value, str):
+        return value
+    if isinstance(value, np.ndarray):
+        value = value.tolist()
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(format_value(v) for v in value) + "]"
+    if isinstance(value, (bool, np.bool_)):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, np.floating):
+        return f"{float(value):.6g}"
+    return "" if value is None else str(value)
+
+
+def status(name: str, hardware_id: str, state: AlignmentState,
+           values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
+    """DiagnosticStatus of a state word: level from :data:`LEVELS`, message = the word."""
+    return DiagnosticStatus(
+        level=LEVELS[state], name=name, message=state.value, hardware_id=hardware_id,
+        values=[KeyValue(key=k, value=format_value(v)) for k, v in (values or {}).items()])
+
+
+def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
+    """The key/values of one AlignmentOutput (module docstring), unit in each key."""
+    counters = dict(out.diagnostics)
+    values = {
+        "filter": filter_name,
+        "reason": out.reason,
+        "stamp_s": out.t,
+        "xi": out.xi,
+        "innovation": out.innovation,
+        "compensations": counters.pop("compensations", 0),
+        "misalignment_enu_arcmin": np.asarray(out.phi_enu) / ARCMIN,
+        "misalignment_std_enu_arcmin": np.asarray(out.phi_std) / ARCMIN,
+        "gyro_bias_flu_deg_h": np.asarray(out.gyro_bias_flu) / DEG_H,
+        "gyro_bias_std_flu_deg_h": np.asarray(out.gyro_bias_std_flu) / DEG_H,
+        "accel_bias_flu_mg": np.asarray(out.accel_bias_flu) / MG,
+        "accel_bias_std_flu_mg": np.asarray(out.accel_bias_std_flu) / MG,
+    }
+    values.update(counters)
+    return values
+
+
+def status_from_output(out: AlignmentOutput, name: str, hardware_id: str, filter_name: str,
+                       values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
+    """The alignment status of one output, with the node's ``values`` appended."""
+    return status(name, hardware_id, out.state, {**output_values(out, filter_name),
+                                                 **(values or {})})
+
+
+class InputCounters:
+    """What one input topic delivered, for the diagnostics: the node calls :meth:`accept` or
+    :meth:`reject` once per received message.  Rejections are counted by the category of
+    their reason (the text before the first ':', as the intake checks of convert.py give)."""
+
+    def __init__(self, topic: str):
+        self.topic = topic
+        self.received = 0
+        self.rejected: dict[str, int] = {}
+        self.last_rejection = ""
+        #: stamp (s) of the latest accepted message.
+        self.last_stamp_s: float | None = None
+
+    def accept(self, stamp_s: float) -> None:
+        self.received += 1
+        self.last_stamp_s = stamp_s
+
+    def reject(self, reason: str) -> None:
+        self.received += 1
+        category = reason.split(":", 1)[0].strip() or "unspecified"
+        self.rejected[category] = self.rejected.get(category, 0) + 1
+        self.last_rejection = reason
+
+    @property
+    def rejected_total(self) -> int:
+        return sum(self.rejected.values())
+
+    def age_s(self, now_s: float) -> float:
+        """``now_s`` minus the latest accepted stamp, s (NaN before the first)."""
+        return math.nan if self.last_stamp_s is None else now_s - self.last_stamp_s
+
+    def values(self, now_s: float) -> dict[str, Any]:
+        """Key/values "<topic> received", "<topic> rejected", "<topic> rejected: <category>",
+        "<topic> last rejection", "<topic> age_s"."""
+        t = self.topic
+        out: dict[str, Any] = {f"{t} received": self.received,
+                               f"{t} rejected": self.rejected_total}
+        out.update({f"{t} rejected: {c}": n for c, n in sorted(self.rejected.items())})
+        out[f"{t} last rejection"] = self.last_rejection
+        out[f"{t} age_s"] = self.age_s(now_s)
+        return out
+
+
+class DiagnosticsPublisher:
+    """Publishes each status given to :meth:`update` on ``status_topic`` at once and the latest
+    one as a DiagnosticArray on ``/diagnostics`` every ``period_s`` (node clock).
+
+    Until the first update the status is WAITING.  With ``stale_after_s``, a status not updated
+    for that long (node clock) goes out as WAITING / STALE with the reason "no update for ...".
+    """
+
+    def __init__(self, node: Node, name: str, hardware_id: str, period_s: float = 1.0,
+                 status_topic: str = "alignment/status", stale_after_s: float | None = None):
+        self._node = node
+        self.name = name
+        self.hardware_id = hardware_id
+        self.stale_after_s = stale_after_s
+        self._status_pub = node.create_publisher(DiagnosticStatus, status_topic, output_qos())
+        self._array_pub = node.create_publisher(DiagnosticArray, "/diagnostics", output_qos())
+        self.latest = status(name, hardware_id, AlignmentState.WAITING,
+                             {"reason": "no alignment output yet"})
+        self._updated = node.get_clock().now()
+        self._timer = node.create_timer(period_s, self.publish_array)
+
+    def update(self, st: DiagnosticStatus) -> None:
+        """Publish ``st`` on the status topic; it is the array's content from now on."""
+        self.latest = st
+        self._updated = self._node.get_clock().now()
+        self._status_pub.publish(st)
+
+    def current(self) -> DiagnosticStatus:
+        """The status the array carries now (the latest, or STALE when it is too old)."""
+        now = self._node.get_clock().now()
+        age = (now - self._updated).nanoseconds * 1e-9
+        if self.stale_after_s is None or age <= self.stale_after_s:
+            return self.latest
+        values = [kv for kv in self.latest.values if kv.key != "reason"]
+        values.insert(0, KeyValue(key="reason", value=f"no update for {age:.1f} s"))
+        return DiagnosticStatus(level=LEVELS[AlignmentState.WAITING], name=self.name,
+                                message=AlignmentState.WAITING.value,
+                                hardware_id=self.hardware_id, values=values)
+
+    def publish_array(self) -> None:
+        """Publish :meth:`current` as a DiagnosticArray stamped with the node clock."""
+        msg = DiagnosticArray(status=[self.current()])
+        msg.header.stamp = self._node.get_clock().now().to_msg()
+        self._array_pub.publish(msg)
+
+    def destroy(self) -> None:
+        self._node.destroy_timer(self._timer)
+        self._node.destroy_publisher(self._status_pub)
+        self._node.destroy_publisher(self._array_pub)
