@@ -1,0 +1,201 @@
+"""The one path from input messages to the aligner, shared by the live node and the offline bag
+command: checks, per-topic time order, frame ids, NED/FRD conversion, odometry/fix pairing.
+
+Messages are read by attribute only (rclpy or rosbags messages).  Per message:
+
+1. the convert.py check of its type (a reason ``"<category>: <detail>"`` refuses it);
+2. its frame ids against the node's parameters (``bad frame``; an empty expected name accepts
+   any frame);
+3. per-topic time order: a stamp not later than the topic's previous one is refused
+   (``bad stamp: ... not after ...``);
+4. conversion (FRD -> FLU, NED -> ENU when the flags say the driver uses them) and hand-over:
+   ``slave/imu`` and ``master/imu`` at once; ``master/odometry`` and ``master/fix`` are paired
+   by exact stamp (either may come first) into one master sample.  Each pairing buffer holds
+   :data:`PAIR_BUFFER` messages; a message whose partner can no longer come (the other topic
+   has passed its stamp, or it fell out of the buffer) is counted ``unmatched``.
+
+Every refusal is counted per topic by category in :class:`InputCounters` (also the aligner's
+own refusals, category ``refused by the aligner``); nothing refused is used.
+"""
+from __future__ import annotations
+
+from collections import OrderedDict
+from typing import Any, Mapping
+
+from transfer_alignment.align.aligner import Aligner
+from transfer_alignment.align.params import Param
+from transfer_alignment.align.types import AlignmentOutput
+
+from . import convert as C
+from .diagnostics import InputCounters
+
+SLAVE_IMU = "slave/imu"
+MASTER_ODOMETRY = "master/odometry"
+MASTER_FIX = "master/fix"
+MASTER_IMU = "master/imu"
+#: The input topics of the contract, in the order of the diagnostics.
+INPUT_TOPICS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX, MASTER_IMU)
+
+#: Odometry or fix messages held while waiting for their partner (1 s at 100 Hz).
+PAIR_BUFFER = 100
+
+#: Node-only parameters of the intake (the alignment node and align-bag declare them).
+INTAKE_PARAMETERS: tuple[Param, ...] = (
+    Param("world_frame", "enu", "str", "local ENU world frame: expected header.frame_id of "
+          "master/odometry and frame of slave/odometry; empty accepts any input frame"),
+    Param("master_frame", "master_body", "str", "master body frame: expected child_frame_id "
+          "of master/odometry and frame_id of master/fix and master/imu; empty accepts any"),
+    Param("slave_frame", "slave_imu", "str", "slave IMU body frame: expected frame_id of "
+          "slave/imu and frame of the bias estimates, slave/odometry child and slave/fix; "
+          "empty accepts any input frame"),
+    Param("master_ned", False, "bool", "master/odometry is NED world and FRD body, master/imu "
+          "FRD (converted to ENU / FLU on intake)"),
+    Param("slave_frd", False, "bool", "slave/imu is in FRD axes (converted to FLU on intake)"),
+)
+
+
+def _frame_reason(topic: str, field: str, got: str, expected: str) -> str:
+    if not expected or got == expected:
+        return ""
+    return f"bad frame: {topic} {field} '{got}', expected '{expected}'"
+
+
+class MessageIntake:
+    """Messages -> ``aligner`` (module docstring).  ``params``: the values of
+    :data:`INTAKE_PARAMETERS` (missing names take their defaults).
+
+    ``on_*`` return the aligner outputs the message completed.  :attr:`counters` maps each
+    input topic to its :class:`InputCounters`; :attr:`origin` is the geodetic position (lat rad,
+    lon rad, h m) of the first master sample handed over (the local ENU origin of the slave
+    odometry), None before."""
+
+    def __init__(self, aligner: Aligner, params: Mapping[str, Any] | None = None):
+        values = {p.name: p.default for p in INTAKE_PARAMETERS}
+        values.update({k: v for k, v in (params or {}).items() if k in values})
+        for p in INTAKE_PARAMETERS:
+            values[p.name] = p.validate(values[p.name])
+        self.aligner = aligner
+        self.params = values
+        self.counters = {topic: InputCounters(topic) for topic in INPUT_TOPICS}
+        self.unmatched = {MASTER_ODOMETRY: 0, MASTER_FIX: 0}
+        self.origin: tuple[float, float, float] | None = None
+        self._last_ns = {topic: -1 for topic in INPUT_TOPICS}
+        self._waiting: dict[str, OrderedDict[int, Any]] = {MASTER_ODOMETRY: OrderedDict(),
+                                                          MASTER_FIX: OrderedDict()}
+
+    # ------------------------------------------------------------------ inputs
+    def on_slave_imu(self, msg) -> list[AlignmentOutput]:
+        """One sensor_msgs/Imu of the slave."""
+        p = self.params
+        reason = (C.check_imu(msg)
+                  or _frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id, p["slave_frame"])
+                  or self._order(SLAVE_IMU, msg.header.stamp))
+        if reason:
+            self.counters[SLAVE_IMU].reject(reason)
+            return []
+        sample = C.imu_from_msg(msg, frd=p["slave_frd"])
+        return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
+                               self.aligner.add_slave_imu, sample)[0]
+
+    def on_master_odometry(self, msg) -> list[AlignmentOutput]:
+        """One nav_msgs/Odometry of the master (paired with its NavSatFix)."""
+        p = self.params
+        reason = (C.check_odometry(msg)
+                  or _frame_reason(MASTER_ODOMETRY, "frame_id", msg.header.frame_id,
+                                   p["world_frame"])
+                  or _frame_reason(MASTER_ODOMETRY, "child_frame_id", msg.child_frame_id,
+                                   p["master_frame"])
+                  or self._order(MASTER_ODOMETRY, msg.header.stamp))
+        return self._pair(MASTER_ODOMETRY, msg, reason)
+
+    def on_master_fix(self, msg) -> list[AlignmentOutput]:
+        """One sensor_msgs/NavSatFix of the master (paired with its Odometry)."""
+        reason = (C.check_nav_sat_fix(msg)
+                  or _frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id,
+                                   self.params["master_frame"])
+                  or self._order(MASTER_FIX, msg.header.stamp))
+        return self._pair(MASTER_FIX, msg, reason)
+
+    def on_master_imu(self, msg) -> list[AlignmentOutput]:
+        """One sensor_msgs/Imu of the master (body rate for the lever-arm term); no outputs."""
+        p = self.params
+        reason = (C.check_imu(msg)
+                  or _frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id,
+                                   p["master_frame"])
+                  or self._order(MASTER_IMU, msg.header.stamp))
+        if reason:
+            self.counters[MASTER_IMU].reject(reason)
+            return []
+        sample = C.imu_from_msg(msg, frd=p["master_ned"])
+        self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
+                        self.aligner.add_master_imu, sample)
+        return []
+
+    def flush(self) -> list[AlignmentOutput]:
+        """End of input (a recording): the aligner processes what it still holds."""
+        return self.aligner.flush()
+
+    def reset(self) -> None:
+        """Restart the alignment (counters, time order and pairing buffers are kept)."""
+        self.aligner.reset()
+
+    # ------------------------------------------------------------------ diagnostics
+    def values(self, now_s: float) -> dict[str, Any]:
+        """Diagnostic key/values of every input topic (InputCounters.values) plus the
+        ``"<topic> unmatched"`` counts of the pairing, ages against ``now_s`` (s)."""
+        out: dict[str, Any] = {}
+        for topic, counters in self.counters.items():
+            out.update(counters.values(now_s))
+            if topic in self.unmatched:
+                out[f"{topic} unmatched"] = self.unmatched[topic]
+        return out
+
+    # ------------------------------------------------------------------ internals
+    def _order(self, topic: str, stamp) -> str:
+        """'' and the stamp recorded when it is later than the topic's previous one."""
+        ns = C.stamp_to_ns(stamp)
+        last = self._last_ns[topic]
+        if ns <= last:
+            return f"bad stamp: {topic} stamp {ns} ns not after the previous {last} ns"
+        self._last_ns[topic] = ns
+        return ""
+
+    def _hand_over(self, topic: str, t: float, rejected_key: str, add,
+                   sample) -> tuple[list[AlignmentOutput], bool]:
+        """Give ``sample`` to the aligner's ``add``; count its acceptance or its refusal.
+        Returns (the outputs, accepted)."""
+        before = self.aligner.counters.get(rejected_key, 0)
+        outs = add(sample) or []
+        if self.aligner.counters.get(rejected_key, 0) != before:
+            self.counters[topic].reject(f"refused by the aligner: {self.aligner.last_rejection}")
+            return outs, False
+        self.counters[topic].accept(t)
+        return outs, True
+
+    def _pair(self, topic: str, msg, reason: str) -> list[AlignmentOutput]:
+        if reason:
+            self.counters[topic].reject(reason)
+            return []
+        other = MASTER_FIX if topic == MASTER_ODOMETRY else MASTER_ODOMETRY
+        ns = C.stamp_to_ns(msg.header.stamp)
+        theirs = self._waiting[other]
+        # The other topic is in stamp order: its messages older than this one never pair.
+        while theirs and next(iter(theirs)) < ns:
+            theirs.popitem(last=False)
+            self.unmatched[other] += 1
+        partner = theirs.pop(ns, None)
+        if partner is None:
+            mine = self._waiting[topic]
+            mine[ns] = msg
+            if len(mine) > PAIR_BUFFER:
+                mine.popitem(last=False)
+                self.unmatched[topic] += 1
+            return []
+        odom, fix = (msg, partner) if topic == MASTER_ODOMETRY else (partner, msg)
+        sample = C.master_nav_from_msgs(odom, fix, ned=self.params["master_ned"])
+        outs, accepted = self._hand_over(MASTER_ODOMETRY, sample.t, "master_nav_rejected",
+                                         self.aligner.add_master_nav, sample)
+        self.counters[MASTER_FIX].accept(sample.t)
+        if accepted and self.origin is None:
+            self.origin = (sample.lat, sample.lon, sample.h)
+        return outs
