@@ -1,0 +1,410 @@
+"""Kalman, H-infinity and adaptive compensation H-infinity filters against independent oracles:
+the information form of the H-infinity Riccati recursion, a textbook Kalman filter written with
+explicit inverses, the closed forms of Eqs. 44-52, eigenvalues, and chi-square consistency."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.stats import chi2
+
+from transfer_alignment.filters import (COUNT_KEYS, AdaptiveHInfFilter, HInfFilter,
+                                        KalmanFilter, make_filter)
+
+N, M = 12, 5
+inv = np.linalg.inv
+
+
+def random_spd(rng, n, scale=1.0, cond=10.0):
+    """Random symmetric positive definite matrix with eigenvalues in scale * [1, cond]."""
+    q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    return scale * q @ np.diag(rng.uniform(1.0, cond, n)) @ q.T
+
+
+def random_problem(rng, n=N, m=M):
+    """A well-conditioned (x, P, H, R, Phi, Q) and a measurement z."""
+    P = random_spd(rng, n)
+    H = rng.normal(size=(m, n))
+    R = random_spd(rng, m, 0.1)
+    Phi = np.eye(n) + 0.1 * rng.normal(size=(n, n))
+    Q = random_spd(rng, n, 0.01)
+    x = rng.normal(size=n)
+    z = H @ x + rng.normal(size=m)
+    return x, P, H, R, Phi, Q, z
+
+
+def mixing_system(seed=1):
+    """Random stable 12-state system observed through 5 measurements: Phi = 0.97 x a random
+    rotation (every direction reaches the measurements), Qd = 0.01 I, R = 0.01 I."""
+    rng = np.random.default_rng(seed)
+    Phi = 0.97 * np.linalg.qr(rng.normal(size=(N, N)))[0]
+    H = rng.normal(size=(M, N)) / math.sqrt(N)
+    return Phi, 0.01 * np.eye(N), H, 0.01 * np.eye(M)
+
+
+def is_pd(A):
+    return bool(np.allclose(A, A.T, rtol=0, atol=1e-12 * np.abs(A).max())
+                and np.linalg.eigvalsh(A).min() > 0.0)
+
+
+def textbook_kalman(x, P, z, H, R):
+    """Kalman update with explicit inverses and the short covariance form (I - K H) P."""
+    K = P @ H.T @ inv(H @ P @ H.T + R)
+    return x + K @ (z - H @ x), (np.eye(len(x)) - K @ H) @ P
+
+
+# --- Eqs. 36-42 --------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("seed", range(6))
+def test_hinf_recursion_equals_information_form(seed):
+    rng = np.random.default_rng(seed)
+    x, P, H, R, Phi, Q, z = random_problem(rng)
+    l_w = None if seed % 2 == 0 else rng.uniform(0.5, 2.0, N)
+    L = np.eye(N) if l_w is None else np.diag(l_w)
+    info = inv(P) + H.T @ inv(R) @ H
+    xi = math.sqrt(2.0 * np.linalg.eigvalsh(L @ inv(info) @ L.T).max())    # (33) holds
+    oracle = Phi @ inv(info - xi**-2 * L.T @ L) @ Phi.T + Q
+    # the paper's recursion, literally (Eqs. 37-40)
+    Ks = P @ H.T @ inv(R + H @ P @ H.T)
+    Y = (np.eye(N) - Ks @ H) @ P
+    U = Y @ L.T @ inv(-xi**2 * np.eye(N) + L @ Y @ L.T) @ L
+    paper = Phi @ P @ Phi.T - Phi @ ((np.eye(N) - U) @ Ks @ H + U) @ P @ Phi.T + Q
+    np.testing.assert_allclose(paper, oracle, rtol=1e-9, atol=1e-12)
+    f = HInfFilter(x, P, xi=xi, hinf_weighting="identity" if l_w is None else l_w)
+    d = f.update(z, H, R)
+    f.predict(Phi, Q)
+    np.testing.assert_allclose(f.P, oracle, rtol=1e-9, atol=1e-12)
+    np.testing.assert_allclose(f.x, Phi @ (x + Ks @ (z - H @ x)), rtol=1e-10, atol=1e-12)
+    assert not d.positivity_failed and d.fallback == ""
+    innovation = z - H @ x
+    assert d.normalised_innovation_sq == pytest.approx(
+        innovation @ inv(H @ P @ H.T + R) @ innovation, rel=1e-10)
+
+
+def test_initial_std_weighting_is_L_of_inverse_initial_std():
+    rng = np.random.default_rng(7)
+    x, P, H, R, Phi, Q, z = random_problem(rng)
+    P = P @ np.diag([1e-6, 1e-6, 1e-2, 1e-2] + [1e-4] * (N - 4)) @ P     # mixed "units"
+    P = 0.5 * (P + P.T)
+    L = np.diag(1.0 / np.sqrt(np.diag(P)))
+    info = inv(P) + H.T @ inv(R) @ H
+    xi = 1.5 * math.sqrt(np.linalg.eigvalsh(L @ inv(info) @ L).max())
+    f = HInfFilter(x, P, xi=xi, hinf_weighting="initial_std")
+    f.update(z, H, R)
+    np.testing.assert_allclose(f.P, inv(info - xi**-2 * L @ L), rtol=1e-7)
+
+
+def test_hinf_matrix_bounds_kalman_covariance():
+    """The H-infinity Riccati matrix dominates the Kalman covariance (Loewner order) for any
+    xi sequence: each step adds a positive semidefinite term and the Riccati map is monotone."""
+    Phi, Qd, H, R = mixing_system()
+    rng = np.random.default_rng(3)
+    kf, hf = KalmanFilter(np.zeros(N), np.eye(N)), HInfFilter(np.zeros(N), np.eye(N), xi=2.0)
+    af = AdaptiveHInfFilter(np.zeros(N), np.eye(N), xi_min=0.05)
+    for _ in range(60):
+        z = rng.normal(size=M)
+        for f in (kf, hf, af):
+            f.predict(Phi, Qd)
+            f.update(z, H, R)
+        for f in (hf, af):
+            assert np.linalg.eigvalsh(f.P - kf.P).min() > -1e-12
+    assert af.counts["compensations"] == 0 and hf.counts["positivity_failures"] == 0
+
+
+# --- the Kalman limit ----------------------------------------------------------------------
+
+def test_hinf_tends_to_kalman_as_xi_grows():
+    Phi, Qd, H, R = mixing_system()
+    rng = np.random.default_rng(11)
+    x0, P0 = rng.normal(size=N), np.eye(N)
+    filters = [KalmanFilter(x0, P0), HInfFilter(x0, P0, xi=1e8),
+               AdaptiveHInfFilter(x0, P0, xi_min=1e8, xi_max=1e9),
+               AdaptiveHInfFilter(x0, P0, zeta=1e30, xi_max=math.inf)]
+    x_ref, P_ref = x0.copy(), P0.copy()
+    truth = rng.normal(size=N)
+    for _ in range(50):
+        truth = Phi @ truth + 0.1 * rng.normal(size=N)
+        z = H @ truth + 0.1 * rng.normal(size=M)
+        x_ref, P_ref = Phi @ x_ref, Phi @ P_ref @ Phi.T + Qd
+        x_ref, P_ref = textbook_kalman(x_ref, P_ref, z, H, R)
+        for f in filters:
+            f.predict(Phi, Qd)
+            d = f.update(z, H, R)
+            assert not d.positivity_failed and d.fallback == ""
+            np.testing.assert_allclose(f.x, x_ref, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(f.P, P_ref, rtol=0, atol=1e-9)
+    assert filters[2].counts["xi_min_hits"] == 50
+    assert filters[3].xi > 1e20
+
+
+# --- Section 4: compensation ---------------------------------------------------------------
+
+def forced_failure_case(seed=5):
+    """Large P (about 100 I) and xi = 0.5: (43) fails for every state not measured.  H selects
+    five states with different gains and R is diagonal (as the velocity match of the model), so
+    H^T R^-1 H is diagonal and P_z of Eq. 46 exists."""
+    rng = np.random.default_rng(seed)
+    H = np.zeros((M, N))
+    H[np.arange(M), [2, 3, 4, 5, 6]] = rng.uniform(0.5, 2.0, M)
+    R = np.diag(rng.uniform(0.05, 0.2, M))
+    x = rng.normal(size=N)
+    return x, random_spd(rng, N, 100.0, 2.0), H, R, H @ x + rng.normal(size=M)
+
+
+@pytest.mark.parametrize("order", ["adapt_first", "check_first"])
+def test_forced_failure_of_condition_33_triggers_compensation_and_PD(order):
+    x, P, H, R, z = forced_failure_case()
+    xi, sigma, p = 0.5, 1.0, 2.0
+    M_43 = inv(P) + H.T @ inv(R) @ H - xi**-2 * np.eye(N)
+    assert np.linalg.eigvalsh(M_43).min() < 0.0                  # (43) really fails
+    f = AdaptiveHInfFilter(x, P, xi_min=0.1, xi_max=xi, xi0=xi, sigma=sigma, order=order)
+    d = f.update(z, H, R)
+    assert d.positivity_failed and d.compensated
+    G = np.diag(np.abs(np.diag(M_43)))                           # Eq. 44
+    P_z = inv(G + xi**-2 * np.eye(N) - H.T @ inv(R) @ H)         # Eq. 46
+    np.testing.assert_allclose(d.P_used, sigma * P_z + xi**-p * P_z, rtol=1e-9)  # Eqs. 47-48
+    assert is_pd(d.P_used) and is_pd(f.P)
+    assert d.counts["compensations"] == 1 and d.counts["positivity_failures"] == 1
+    x_cp = x + d.P_used @ H.T @ inv(H @ d.P_used @ H.T + R) @ (z - H @ x)
+    np.testing.assert_allclose(f.x, x_cp, rtol=1e-9, atol=1e-9)
+    if order == "adapt_first":
+        assert d.xi_bound_active == "max" and d.xi == xi
+
+
+def test_plain_hinf_drops_the_hinf_term_when_condition_33_fails():
+    x, P, H, R, z = forced_failure_case()
+    f = HInfFilter(x, P, xi=0.5)
+    d = f.update(z, H, R)
+    assert d.positivity_failed and not d.compensated and d.fallback == "hinf_term_dropped"
+    np.testing.assert_allclose(f.P, textbook_kalman(x, P, z, H, R)[1], rtol=1e-9, atol=1e-9)
+    assert is_pd(f.P) and d.counts["fallbacks"] == 1
+
+
+def test_compensated_matrix_failing_condition_33_drops_the_hinf_term():
+    """sigma = 100 makes P_cp ~ 100 P_z, too large for (33) with xi = 0.5."""
+    x, P, H, R, z = forced_failure_case()
+    f = AdaptiveHInfFilter(x, P, xi_min=0.1, xi_max=0.5, sigma=100.0)
+    d = f.update(z, H, R)
+    assert d.compensated and d.fallback == "hinf_term_dropped"
+    np.testing.assert_allclose(f.P, textbook_kalman(x, d.P_used, z, H, R)[1], rtol=1e-8)
+    assert is_pd(f.P)
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_adaptive_filter_never_produces_a_non_positive_matrix(seed):
+    """Random dense H (H^T R^-1 H not diagonal), large P, small xi: whatever path the step
+    takes (compensation or a fallback), P stays positive definite and the events are counted."""
+    rng = np.random.default_rng(seed)
+    x, P, H, R, Phi, Q, z = random_problem(rng)
+    f = AdaptiveHInfFilter(x, 100.0 * P, xi_min=0.05, xi_max=0.3, sigma=rng.uniform(0.5, 5.0))
+    for _ in range(5):
+        d = f.update(z, H, R)
+        assert d.positivity_failed == (d.compensated or d.fallback != "")
+        assert is_pd(f.P) and is_pd(d.P_used)
+        f.predict(Phi, Q)
+    c = f.counts
+    assert c["positivity_failures"] > 0
+    assert c["compensations"] <= c["positivity_failures"] <= c["compensations"] + c["fallbacks"]
+
+
+def test_non_positive_P_z_falls_back_to_a_kalman_step_with_the_prior():
+    """One precise measurement of x1 + x2: M = P^-1 + H^T R^-1 H - xi^-2 I has eigenvalue -4,
+    and G + xi^-2 I - H^T R^-1 H (Eq. 46) is indefinite, so P_z does not exist."""
+    x, P = np.zeros(2), 100.0 * np.eye(2)
+    H, R, z = np.array([[1.0, 1.0]]), np.array([[1e-4]]), np.array([0.3])
+    f = AdaptiveHInfFilter(x, P, xi_min=0.1, xi_max=0.5)
+    d = f.update(z, H, R)
+    assert d.positivity_failed and not d.compensated and d.fallback == "kalman_prior"
+    x_kf, P_kf = textbook_kalman(x, P, z, H, R)
+    np.testing.assert_allclose(f.x, x_kf, rtol=1e-10)
+    np.testing.assert_allclose(f.P, P_kf, rtol=1e-6, atol=1e-9)
+    assert d.counts["fallbacks"] == 1 and d.counts["compensations"] == 0
+
+
+# --- Eqs. 49-52: adaptation of xi ------------------------------------------------------------
+
+def xi_oracle(P, H, R, innovation, zeta, n):
+    phi = zeta / (n * innovation @ inv(R) @ innovation)
+    return (1.0 + phi) * math.sqrt(np.linalg.eigvalsh(inv(inv(P) + H.T @ inv(R) @ H)).max())
+
+
+def test_xi_falls_when_innovation_grows_and_rises_when_it_shrinks():
+    rng = np.random.default_rng(2)
+    x, P, H, R, _, _, _ = random_problem(rng)
+    delta = rng.normal(size=M)
+    xis = []
+    for scale in (0.1, 1.0, 10.0):
+        f = AdaptiveHInfFilter(x, P, zeta=50.0, xi_min=1e-6, xi_max=1e6)
+        d = f.update(H @ x + scale * delta, H, R)
+        assert d.xi_bound_active == "" and not d.positivity_failed
+        assert d.xi == pytest.approx(xi_oracle(P, H, R, scale * delta, 50.0, N), rel=1e-10)
+        assert d.phi == pytest.approx(50.0 / (N * scale**2 * delta @ inv(R) @ delta), rel=1e-10)
+        xis.append(d.xi)
+    assert xis[0] > xis[1] > xis[2]
+
+
+def test_zero_innovation_puts_xi_at_its_upper_bound():
+    rng = np.random.default_rng(4)
+    x, P, H, R, _, _, _ = random_problem(rng)
+    f = AdaptiveHInfFilter(x, P, xi_max=40.0)
+    d = f.update(H @ x, H, R)
+    assert d.phi == math.inf and d.xi == 40.0 and d.xi_bound_active == "max"
+    assert d.counts["xi_max_hits"] == 1
+
+
+def test_identity_innovation_weight_uses_the_plain_innovation_square():
+    rng = np.random.default_rng(6)
+    x, P, H, R, _, _, z = random_problem(rng)
+    f = AdaptiveHInfFilter(x, P, zeta=3.0, innovation_weight="identity", xi_min=1e-6)
+    d = f.update(z, H, R)
+    assert d.phi == pytest.approx(3.0 / (N * np.sum((z - H @ x) ** 2)), rel=1e-12)
+
+
+# --- interface -----------------------------------------------------------------------------
+
+def test_two_identical_runs_are_bit_identical():
+    def run(name):
+        Phi, Qd, H, R = mixing_system()
+        rng = np.random.default_rng(9)
+        f = make_filter(name, np.zeros(N), 4.0 * np.eye(N))
+        out = []
+        for _ in range(40):
+            f.predict(Phi, Qd)
+            d = f.update(rng.normal(size=M), H, R)
+            out.append((f.x.copy(), f.P.copy(), d.xi, d.phi, d.normalised_innovation_sq))
+        return out
+    for name in ("kf", "hinf", "achinf"):
+        a, b = run(name), run(name)
+        for ra, rb in zip(a, b):
+            assert all(np.array_equal(u, v, equal_nan=True) for u, v in zip(ra, rb))
+
+
+def test_correct_states_returns_the_estimates_and_zeroes_them():
+    rng = np.random.default_rng(8)
+    x, P, H, R, _, _, z = random_problem(rng)
+    f = make_filter("achinf", x, P)
+    f.update(z, H, R)
+    x_before, P_before = f.x.copy(), f.P.copy()
+    mask = np.zeros(N, bool)
+    mask[[4, 5, 6]] = True
+    fed = f.correct_states(mask)
+    np.testing.assert_array_equal(fed[mask], x_before[mask])
+    assert not fed[~mask].any() and not f.x[mask].any()
+    np.testing.assert_array_equal(f.x[~mask], x_before[~mask])
+    np.testing.assert_array_equal(f.P, P_before)
+    fed = f.correct_states([0, 1])
+    np.testing.assert_array_equal(fed[:2], x_before[:2])
+    f.correct_states()
+    assert not f.x.any()
+
+
+def test_reset_restores_initial_conditions_and_counters():
+    rng = np.random.default_rng(10)
+    x, P, H, R, _, _, z = random_problem(rng)
+    f = AdaptiveHInfFilter(x, P, xi0=2.0)
+    d = f.update(z, H, R)
+    assert d.counts["updates"] == 1 and set(d.counts) == set(COUNT_KEYS)
+    f.reset(np.zeros(N), np.eye(N))
+    assert f.xi == 2.0 and f.counts["updates"] == 0 and not f.x.any()
+
+
+def test_kalman_diagnostics_report_infinite_xi():
+    rng = np.random.default_rng(12)
+    x, P, H, R, _, _, z = random_problem(rng)
+    d = make_filter("kf", x, P).update(z, H, R)
+    assert d.xi == math.inf and math.isnan(d.phi) and d.fallback == "" and d.xi_bound_active == ""
+
+
+# --- a 12-state random system with known truth --------------------------------------------
+
+def simulate(kind, runs, steps, seed=100, names=("kf", "hinf", "achinf")):
+    """Monte Carlo of the mixing system with truth x ~ N(0, I): per filter, errors (runs, steps,
+    n) and NEES (runs, steps).  kind: 'gauss' (the filters' own model), 'outliers' (10 % of
+    the measurements get an extra N(0, 1) error, 100 x the nominal variance) or 'model' (the
+    true process noise is 10 x the modelled one)."""
+    Phi, Qd, H, R = mixing_system()
+    err = {k: np.empty((runs, steps, N)) for k in names}
+    nees = {k: np.empty((runs, steps)) for k in names}
+    q_true = 10.0 if kind == "model" else 1.0
+    for r in range(runs):
+        rng = np.random.default_rng(seed + r)
+        x = rng.normal(size=N)
+        filters = {k: make_filter(k, np.zeros(N), np.eye(N)) for k in names}
+        for k in range(steps):
+            x = Phi @ x + math.sqrt(0.01 * q_true) * rng.normal(size=N)
+            v = 0.1 * rng.normal(size=M)
+            if kind == "outliers":
+                v += (rng.random(M) < 0.1) * rng.normal(size=M)
+            z = H @ x + v
+            for name, f in filters.items():
+                f.predict(Phi, Qd)
+                f.update(z, H, R)
+                e = x - f.x
+                err[name][r, k] = e
+                nees[name][r, k] = e @ np.linalg.solve(f.P, e)
+    return err, nees
+
+
+def test_all_filters_converge_and_kalman_is_consistent_on_a_gaussian_random_system():
+    err, _ = simulate("gauss", 8, 120)
+    for name, e in err.items():
+        assert np.all(np.isfinite(e))
+        rms_final = math.sqrt(np.mean(e[:, -50:] ** 2))
+        assert rms_final < 0.3, (name, rms_final)            # initial error RMS is 1
+    runs, steps, burn_in = 30, 120, 30
+    _, nees = simulate("gauss", runs, steps, seed=200, names=("kf",))
+    anees = nees["kf"][:, burn_in:].mean(axis=0)             # average over runs, per step
+    lo, hi = chi2.ppf([0.005, 0.995], N * runs) / runs
+    assert np.mean((anees > lo) & (anees < hi)) > 0.9
+    assert 0.9 * N < anees.mean() < 1.1 * N
+
+
+@pytest.mark.parametrize("kind", ["outliers", "model"])
+def test_disturbed_random_system(kind):
+    """Outside the filters' model the Kalman filter is no longer consistent; the H-infinity
+    variants stay finite and converged.  Their relative accuracy is reported, not asserted
+    (in this linear system with these disturbances none of them is clearly more accurate)."""
+    runs, steps = 12, 120
+    err, nees = simulate(kind, runs, steps)
+    hi = chi2.ppf(0.995, N * runs * (steps - 30)) / (runs * (steps - 30))
+    assert nees["kf"][:, 30:].mean() > hi
+    summary = []
+    for name, e in err.items():
+        assert np.all(np.isfinite(e))
+        rms = math.sqrt(np.mean(e[:, -50:] ** 2))
+        assert rms < 0.6, (name, rms)
+        summary.append(f"{name}: rms {rms:.3f} anees {nees[name][:, 30:].mean():.1f}")
+    print(f"\n{kind}: " + "; ".join(summary))
+
+
+# --- parameter validation ----------------------------------------------------------------
+
+@pytest.mark.parametrize("params, name", [
+    ({"zeta": 0.0}, "zeta"), ({"zeta": -1.0}, "zeta"), ({"zeta": math.nan}, "zeta"),
+    ({"sigma": 0.0}, "sigma"), ({"sigma": -2.0}, "sigma"),
+    ({"xi_min": 0.0}, "xi_min"), ({"xi_min": 5.0, "xi_max": 1.0}, "xi_min"),
+    ({"xi_max": -1.0}, "xi_max"), ({"xi0": 1e4}, "xi0"), ({"xi0": 0.0}, "xi0"),
+    ({"compensation_exponent": -1.0}, "compensation_exponent"),
+    ({"order": "sideways"}, "order"), ({"hinf_weighting": "unit"}, "hinf_weighting"),
+    ({"hinf_weighting": np.ones(3)}, "hinf_weighting"),
+    ({"innovation_weight": -np.eye(5)}, "innovation_weight"),
+    ({"innovation_weight": "R"}, "innovation_weight"),
+])
+def test_bad_adaptive_parameters_raise_naming_the_parameter(params, name):
+    with pytest.raises(ValueError, match=name):
+        make_filter("achinf", np.zeros(N), np.eye(N), **params)
+
+
+@pytest.mark.parametrize("call, name", [
+    (lambda: make_filter("hinf", np.zeros(N), np.eye(N), xi=0.0), "xi"),
+    (lambda: make_filter("ukf", np.zeros(N), np.eye(N)), "filter"),
+    (lambda: make_filter("kf", np.zeros(N), np.eye(N), xi=2.0), "xi"),
+    (lambda: make_filter("kf", np.zeros(N), -np.eye(N)), "P0"),
+    (lambda: make_filter("kf", np.zeros(N), np.eye(N - 1)), "P0"),
+    (lambda: make_filter("kf", np.zeros(N), np.triu(np.ones((N, N)))), "P0"),
+    (lambda: make_filter("kf", np.full(N, np.nan), np.eye(N)), "x0"),
+])
+def test_bad_filter_set_up_raises_naming_the_parameter(call, name):
+    with pytest.raises(ValueError, match=name):
+        call()
