@@ -60,7 +60,7 @@ def textbook_kalman(x, P, z, H, R):
 def test_hinf_recursion_equals_information_form(seed):
     rng = np.random.default_rng(seed)
     x, P, H, R, Phi, Q, z = random_problem(rng)
-    l_w = None if seed % 2 == 0 else rng.uniform(0.5, 2.0, N)
+    l_w = None if seed % 2 == 0 else rng.uniform(0.5, 2.0, N) * (np.arange(N) != seed)
     L = np.eye(N) if l_w is None else np.diag(l_w)
     info = inv(P) + H.T @ inv(R) @ H
     xi = math.sqrt(2.0 * np.linalg.eigvalsh(L @ inv(info) @ L.T).max())    # (33) holds
@@ -388,6 +388,7 @@ def test_disturbed_random_system(kind):
     ({"compensation_exponent": -1.0}, "compensation_exponent"),
     ({"order": "sideways"}, "order"), ({"hinf_weighting": "unit"}, "hinf_weighting"),
     ({"hinf_weighting": np.ones(3)}, "hinf_weighting"),
+    ({"hinf_weighting": -np.ones(N)}, "hinf_weighting"),
     ({"innovation_weight": -np.eye(5)}, "innovation_weight"),
     ({"innovation_weight": "R"}, "innovation_weight"),
 ])

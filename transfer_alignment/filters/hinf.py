@@ -25,7 +25,11 @@ xi = 1.89, xi^-2 = 0.28 is negligible beside the diagonal of Y^-1 for the misali
 (1e10 s^2/rad^2) and position (1e12 rad^-2), and matters only for velocity (about 1e2 s^2/m^2).
 ``hinf_weighting='initial_std'`` uses L = diag(1 / sqrt(diag(P0))), so that L Y L^T is the
 posterior relative to the initial uncertainty and xi acts on every state in the same,
-dimensionless way; an explicit (n,) array sets any positive diagonal.
+dimensionless way.  An explicit (n,) array sets any non-negative diagonal; a zero weight leaves
+a state out of the H-infinity cost.  That matters for states whose variance grows without bound
+relative to P0 (in transfer alignment the position errors, which velocity matching barely
+observes): with 'initial_std' they dominate lambda_max(L Y L^T), so a fixed xi soon violates
+(33) and the adaptive xi of Eq. 51 runs into its upper bound.
 
 Plain H-infinity does not compensate.  If (33) fails, the step does not produce a non-positive
 P: it drops the -xi^-2 L^T L term for that step (P_post = Y, the Kalman posterior), reports
@@ -48,7 +52,7 @@ WEIGHTINGS = ("identity", "initial_std")
 
 def resolve_l_weights(hinf_weighting, P0: np.ndarray) -> np.ndarray | None:
     """Diagonal of L (n,): None (L = I) for 'identity', 1/sqrt(diag(P0)) for 'initial_std', or
-    the given positive finite vector; ValueError naming ``hinf_weighting`` otherwise."""
+    the given non-negative finite vector; ValueError naming ``hinf_weighting`` otherwise."""
     n = P0.shape[0]
     if isinstance(hinf_weighting, str):
         if hinf_weighting == "identity":
@@ -56,10 +60,10 @@ def resolve_l_weights(hinf_weighting, P0: np.ndarray) -> np.ndarray | None:
         if hinf_weighting == "initial_std":
             return 1.0 / np.sqrt(np.diag(P0))
         raise ValueError(f"hinf_weighting must be one of {', '.join(WEIGHTINGS)} or a vector "
-                         f"of {n} positive weights, got {hinf_weighting!r}")
+                         f"of {n} non-negative weights, got {hinf_weighting!r}")
     w = np.array(hinf_weighting, dtype=float).reshape(-1)
-    if w.shape != (n,) or not np.all(np.isfinite(w)) or not np.all(w > 0.0):
-        raise ValueError(f"hinf_weighting must be a vector of {n} positive finite weights")
+    if w.shape != (n,) or not np.all(np.isfinite(w)) or not np.all(w >= 0.0):
+        raise ValueError(f"hinf_weighting must be a vector of {n} non-negative finite weights")
     return w
 
 
@@ -92,7 +96,7 @@ class HInfFilter(Filter):
     fallback when (33) fails.
 
     ``xi`` > 0 (inf gives the Kalman filter); ``hinf_weighting``: 'identity' (L = I, the
-    paper), 'initial_std' or an (n,) vector of positive weights.  Attribute ``l_weights`` is
+    paper), 'initial_std' or an (n,) vector of non-negative weights.  Attribute ``l_weights`` is
     the diagonal of L, None for L = I.
     """
 
