@@ -229,7 +229,9 @@ class Aligner:
         gyro_m_flu = self._mounting_flu() @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = self._slave_point(m, C_m_flu, gyro_m_flu)
         self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
-        self._filter = make_filter(p["filter"], np.zeros(em.N_STATES), self._initial_P(lat),
+        self._S = self._state_scale(lat, h)
+        self._filter_P0 = np.diag((self._initial_std_si(lat) * self._S) ** 2)
+        self._filter = make_filter(p["filter"], np.zeros(em.N_STATES), self._filter_P0,
                                    **self._filter_kwargs())
         self._t_prev = s.t
         self._t_start = s.t
@@ -259,10 +261,25 @@ class Aligner:
         lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
         return v, lat, lon, m.h + d_enu[2]
 
-    def _initial_P(self, lat: float) -> np.ndarray:
+    @staticmethod
+    def _state_scale(lat: float, h: float) -> np.ndarray:
+        """Filter units per SI unit of each state: position errors in m (not rad), velocity
+        m/s, attitude arcmin, accelerometer bias mg, gyro drift deg/h.
+
+        The filter runs on ``S x``: the SI states span 1e-7 rad to 1e-2 m/s, so P would have a
+        condition number near 1e11 and the inverses of the H-infinity filters (Eqs. 33, 43-46)
+        would lose most of their digits. The Kalman filter is invariant to this scaling; the
+        H-infinity cost is not, which is what ``hinf_weighting`` chooses."""
+        r_m, r_n = earth.radii(lat)
+        return np.array([r_m + h, (r_n + h) * math.cos(lat), 1.0, 1.0,
+                         1 / ARCMIN, 1 / ARCMIN, 1 / ARCMIN, 1 / MG, 1 / MG,
+                         1 / DEG_H, 1 / DEG_H, 1 / DEG_H])
+
+    def _initial_std_si(self, lat: float) -> np.ndarray:
+        """Initial error standard deviations of the 12 states, SI units."""
         p = self.params
         r_m, r_n = earth.radii(lat)
-        sd = np.array([
+        return np.array([
             p["init_position_std_m"] / r_m, p["init_position_std_m"] / (r_n * math.cos(lat)),
             p["init_velocity_std_m_s"], p["init_velocity_std_m_s"],
             p["init_level_std_deg"] * DEG, p["init_level_std_deg"] * DEG,
@@ -270,8 +287,14 @@ class Aligner:
             p["init_accel_bias_std_mg"] * MG, p["init_accel_bias_std_mg"] * MG,
             *(3 * [p["init_gyro_bias_std_deg_h"] * DEG_H]),
         ])
-        self._initial_std = sd
-        return np.diag(sd ** 2)
+
+    def _x_si(self) -> np.ndarray:
+        """The filter's state in SI units."""
+        return self._filter.x / self._S
+
+    def _std_si(self) -> np.ndarray:
+        """The filter's standard deviations in SI units."""
+        return np.sqrt(np.maximum(np.diag(self._filter.P), 0.0)) / self._S
 
     def _filter_kwargs(self) -> dict:
         """Constructor arguments of the chosen filter from the parameters."""
@@ -279,11 +302,28 @@ class Aligner:
         name = p["filter"]
         if name == "kf":
             return {}
+        weighting = self._hinf_weights()
         if name == "hinf":
-            return {"xi": p["xi"], "hinf_weighting": p["hinf_weighting"]}
+            return {"xi": p["xi"], "hinf_weighting": weighting}
         return {"zeta": p["zeta"], "sigma": p["sigma"], "xi_min": p["xi_min"],
                 "xi_max": p["xi_max"], "compensation_exponent": p["compensation_exponent"],
-                "order": p["adapt_order"], "hinf_weighting": p["hinf_weighting"]}
+                "order": p["adapt_order"], "hinf_weighting": weighting}
+
+    def _hinf_weights(self) -> np.ndarray:
+        """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``).
+
+        'identity' is the paper's L = I on the SI states (1/S in filter units). 'engineering'
+        and 'initial_std' weight velocity, attitude and biases (by 1 in m/s, arcmin, mg, deg/h,
+        or by 1/initial std) and give the position errors weight 0: velocity plus attitude
+        matching does not observe position, whose P grows without bound and would otherwise
+        own lambda_max in Eq. 51 and break condition (33) for any fixed xi."""
+        mode = self.params["hinf_weighting"]
+        if mode == "identity":
+            return 1.0 / self._S
+        w = np.ones(em.N_STATES) if mode == "engineering" else 1.0 / np.sqrt(
+            np.diag(self._filter_P0))
+        w[:2] = 0.0
+        return w
 
     def _filter_params_changed(self) -> None:
         """Push live filter constants into the running filter."""
@@ -344,7 +384,8 @@ class Aligner:
             F = em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C)
             G = em.noise_input_matrix(C)
             Phi, Qd = em.discretise(F, G, self._Qc(), T)
-            self._filter.predict(Phi, Qd)
+            S = self._S
+            self._filter.predict(Phi * (S[:, None] / S[None, :]), Qd * (S[:, None] * S[None, :]))
             m = self._master.at(t)
             if m is None:
                 age = t - (self._master.latest_t or -math.inf)
@@ -371,7 +412,7 @@ class Aligner:
         # The states describe the strapdown as it runs (corrected by feedback or not).
         z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                               self.params["attitude_measurement"])
-        diag = self._filter.update(z, H, self._R())
+        diag = self._filter.update(z, H / self._S[None, :], self._R())
         self._last_diag = diag
         self._xi = diag.xi
         self._innovation = np.asarray(diag.innovation, dtype=float)
@@ -389,14 +430,14 @@ class Aligner:
         """The strapdown solution corrected by the current states (identity after feedback)."""
         if self.params["correction"] == "feedback" or self._filter is None:
             return C_b_n, v_enu
-        x = self._filter.x
+        x = self._x_si()
         v = np.array(v_enu, dtype=float)
         v[:2] -= x[2:4]
         return att.correct_dcm(C_b_n, x[4:7]), v
 
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
-        x = self._filter.x
+        x = self._x_si()
         sins = self._sins
         sins.correct_attitude(x[4:7])
         self._R_applied = att.dcm_from_rotvec(x[4:7]) @ self._R_applied
@@ -422,7 +463,7 @@ class Aligner:
         """ALIGNING -> ALIGNED when the misalignment standard deviations stay below their
         thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
         p = self.params
-        sd = np.sqrt(np.diag(self._filter.P)[4:7])
+        sd = self._std_si()[4:7]
         ok = (max(sd[0], sd[1]) < p["aligned_level_std_arcmin"] * ARCMIN
               and sd[2] < p["aligned_yaw_std_arcmin"] * ARCMIN)
         if not ok:
@@ -437,9 +478,8 @@ class Aligner:
 
     def _output(self, t: float) -> AlignmentOutput:
         sins = self._sins
-        f = self._filter
-        x = f.x if self._state != AlignmentState.FREE_INERTIAL else np.zeros(em.N_STATES)
-        sd = np.sqrt(np.maximum(np.diag(f.P), 0.0))
+        x = self._x_si() if self._state != AlignmentState.FREE_INERTIAL else np.zeros(em.N_STATES)
+        sd = self._std_si()
         C_s, v_s = self._corrected_open_loop(sins.C_b_n, sins.v_enu)
         lat, lon = sins.lat, sins.lon
         if self.params["correction"] == "open_loop" and self._state != AlignmentState.FREE_INERTIAL:

@@ -115,9 +115,10 @@ PARAMETERS: tuple[Param, ...] = (
     Param("adapt_order", "adapt_first", "str", "adapt xi (Eqs. 51-52) before the positivity "
           "check of Eq. 43 (then the check fails only when a bound clips xi) or check with the "
           "previous xi first", choices=("adapt_first", "check_first")),
-    Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity (the paper) "
-          "or 1/initial standard deviation per state (normalised states)",
-          choices=("identity", "initial_std")),
+    Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity on the SI "
+          "states (the paper's L = I), engineering (L = I on m, m/s, arcmin, mg, deg/h) or "
+          "initial_std (states normalised by their initial standard deviations)",
+          choices=("identity", "engineering", "initial_std")),
     # --- filter set-up --------------------------------------------------------------------
     Param("update_rate_hz", 10.0, "float", "measurement update rate, Hz (at most the slave rate)",
           0.01, 1000.0, live=True),
