@@ -449,5 +449,7 @@ def test_shipped_scenarios_load_and_extend_the_paper(tmp_path):
     p.write_text("extends: short\nplace: {lat_deg: 95.0}\n")
     with pytest.raises(ValueError, match=r"place\.lat_deg"):
         load_scenario(str(p))
+    assert load_scenario({"extends": "paper", "complex": {"enabled": True}}) == rough | {
+        "name": "paper", "description": paper["description"]}
     with pytest.raises(FileNotFoundError, match="paper_complex"):
         load_scenario("no_such_scenario")

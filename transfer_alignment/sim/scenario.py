@@ -329,10 +329,12 @@ def _read(path: Path, seen: tuple = ()) -> dict:
 
 def load_scenario(name_or_path) -> dict:
     """A validated scenario from a name (config/scenarios/<name>.yaml, in the source tree or
-    an installed share directory), a YAML path, or a mapping (validated as it is)."""
+    an installed share directory), a YAML path, or a mapping (which may also ``extends``)."""
     if isinstance(name_or_path, dict):
         raw = copy.deepcopy(name_or_path)
-        raw.pop("extends", None)
+        parent = raw.pop("extends", None)
+        if parent is not None:
+            raw = _deep_merge(_read(_resolve(str(parent))), raw)
         return validate(raw)
     return validate(_read(_resolve(str(name_or_path))))
 

@@ -320,11 +320,6 @@ class TrueMotion:
             raise ValueError(f"times outside the simulated span [{self.t_begin}, {self.t_end}]")
         return t
 
-    def euler(self, t):
-        """Master pitch, roll, yaw (rad) at ``t``."""
-        t = self._check(t)
-        return self.plan.pitch(t)[0], self.plan.bank(t)[0], self._yaw(t)
-
     def _master_full(self, t):
         """Master state and the derivatives the lever arm needs."""
         p = self.plan
