@@ -41,9 +41,10 @@
     # when a bound clips xi) or check with the previous xi first.
     # One of: adapt_first | check_first. Fixed after start-up.
     adapt_order: adapt_first
-    # L of the H-infinity cost: identity (the paper) or 1/initial standard deviation per state
-    # (normalised states).
-    # One of: identity | initial_std. Fixed after start-up.
+    # L of the H-infinity cost: identity on the SI states (the paper's L = I), engineering (L =
+    # I on m, m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial
+    # standard deviations).
+    # One of: identity | engineering | initial_std. Fixed after start-up.
     hinf_weighting: identity
     # measurement update rate, Hz (at most the slave rate).
     # Range [0.01, 1000]. Live: may change while running.
@@ -65,10 +66,10 @@
     attitude_noise_deg: 0.01
     # slave gyro angle random walk for the process noise, deg/sqrt(h).
     # Range (0, 1000]. Live: may change while running.
-    gyro_noise_deg_rt_h: 0.05
+    gyro_noise_deg_rt_h: 0.005
     # slave accelerometer velocity random walk for the process noise, ug/sqrt(Hz).
     # Range (0, 1e+06]. Live: may change while running.
-    accel_noise_ug_rt_hz: 50.0
+    accel_noise_ug_rt_hz: 10.0
     # initial position error standard deviation, m.
     # Range (0, 1e+06]. Fixed after start-up.
     init_position_std_m: 5.0

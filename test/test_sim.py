@@ -202,8 +202,8 @@ def test_slave_constant_errors_appear_in_flu_axes_and_white_noise_matches_densit
     dt = np.diff(np.concatenate([[f.slave.t[0] - 0.005], f.slave.t]))[:, None]
     e_g = f.slave.gyro_flu - clean.slave.gyro_flu
     e_a = f.slave.accel_flu - clean.slave.accel_flu
-    arw = 0.05 * DEG_SQRT_H
-    vrw = 50.0 * UG
+    arw = sc["imu"]["slave"]["gyro_arw_deg_sqrt_h"] * DEG_SQRT_H
+    vrw = sc["imu"]["slave"]["accel_vrw_ug_sqrt_hz"] * UG
     n = len(dt)
     # Mean = configured constant (FLU), within 4 standard errors of the white noise.
     np.testing.assert_allclose(e_g.mean(0), np.array(gyro_bias) * DEG_H,

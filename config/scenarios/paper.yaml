@@ -8,8 +8,12 @@ description: Paper-grade sensors, random manoeuvring flight, 234 s alignment + 6
 seed: 20200707                 # group g of paper_groups() seeds from (seed, g)
 duration_s: 834.0              # whole flight, s
 align_duration_s: 234.0        # alignment part (the rest is free inertial), s
-master_nav: strapdown          # strapdown: the project's strapdown on the master IMU from a
-                               # perfect start; truth: the exact master state
+master_nav: strapdown          # strapdown: the project's strapdown on the master IMU;
+                               # truth: the exact master state
+master_start: levelled         # levelled: the master starts with the tilt a levelling alignment
+                               # leaves (accelerometer bias / g, so no Schuler swing), exact
+                               # heading; perfect: exact attitude (a 0.05 mg bias then swings
+                               # the master velocity by about 0.4 m/s)
 
 rates:
   slave_imu_hz: 200.0
@@ -59,8 +63,8 @@ imu:
     sampling: random_sign
     gyro_bias_deg_h: 1.2
     accel_bias_mg: 0.1
-    gyro_arw_deg_sqrt_h: 0.05
-    accel_vrw_ug_sqrt_hz: 50.0
+    gyro_arw_deg_sqrt_h: 0.005 # white noise; a drift estimate over T s cannot beat ARW/sqrt(T):
+    accel_vrw_ug_sqrt_hz: 10.0 # 0.05 deg/sqrt(h) would floor it at 0.2 deg/h after 234 s
 
 complex:                       # the unmodelled effects of a complex dynamic environment
   enabled: false

@@ -133,9 +133,9 @@ PARAMETERS: tuple[Param, ...] = (
           "noise (master error, lever arm, flexure), m/s", 0.0, 100.0, live=True, open_low=True),
     Param("attitude_noise_deg", 0.01, "float", "standard deviation of the attitude match noise "
           "(master error, flexure, vibration), deg", 0.0, 90.0, live=True, open_low=True),
-    Param("gyro_noise_deg_rt_h", 0.05, "float", "slave gyro angle random walk for the process "
+    Param("gyro_noise_deg_rt_h", 0.005, "float", "slave gyro angle random walk for the process "
           "noise, deg/sqrt(h)", 0.0, 1e3, live=True, open_low=True),
-    Param("accel_noise_ug_rt_hz", 50.0, "float", "slave accelerometer velocity random walk for "
+    Param("accel_noise_ug_rt_hz", 10.0, "float", "slave accelerometer velocity random walk for "
           "the process noise, ug/sqrt(Hz)", 0.0, 1e6, live=True, open_low=True),
     Param("init_position_std_m", 5.0, "float", "initial position error standard deviation, m",
           0.0, 1e6, open_low=True),

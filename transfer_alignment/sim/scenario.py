@@ -24,7 +24,7 @@ import yaml
 from scipy.spatial.transform import Rotation
 
 from transfer_alignment.align.types import ImuSample, MasterNavSample
-from transfer_alignment.nav.attitude import P_FLU_RFU, P_RFU_FLU
+from transfer_alignment.nav.attitude import P_FLU_RFU, P_RFU_FLU, dcm_from_rotvec
 from transfer_alignment.nav.attitude import flu_to_rfu as _rfu
 from transfer_alignment.nav.attitude import rfu_to_flu as _flu
 from transfer_alignment.nav.strapdown import Strapdown
@@ -83,6 +83,7 @@ SCHEMA = {
     "duration_s": Field(834.0, "float", 0.0, 1e5, open_lo=True),
     "align_duration_s": Field(234.0, "float", 0.0, 1e5),
     "master_nav": Field("strapdown", "str", choices=("strapdown", "truth")),
+    "master_start": Field("levelled", "str", choices=("levelled", "perfect")),
     "rates": {
         "slave_imu_hz": Field(200.0, "float", 1.0, 1e4),
         "master_imu_hz": Field(200.0, "float", 1.0, 1e4),
@@ -564,13 +565,21 @@ def simulate(scenario, seed: int | None = None, group: int = 0) -> Flight:
     if sc["master_nav"] == "truth":
         nav = master_true
     else:
-        ins = Strapdown(t_nav[0], k_m.C_b_n[0], k_m.v_enu[0], k_m.lat[0], k_m.lon[0],
+        C0 = k_m.C_b_n[0]
+        if sc["master_start"] == "levelled":
+            # The tilt a levelling alignment leaves: the accelerometer bias balanced by gravity
+            # (dV_E' = -f_U phi_N + bias_E = 0, dV_N' = f_U phi_E + bias_N = 0), heading exact,
+            # so the master starts in equilibrium instead of a Schuler swing.
+            bias_n = C0 @ _rfu(e_m.accel_bias)
+            g0 = float(C0[2] @ _rfu(accel_m[nav_idx[0]]))
+            C0 = dcm_from_rotvec(-np.array([-bias_n[1] / g0, bias_n[0] / g0, 0.0])) @ C0
+        ins = Strapdown(t_nav[0], C0, k_m.v_enu[0], k_m.lat[0], k_m.lon[0],
                         k_m.h[0], vertical="hold")
         first = nav_idx[0] + 1
         run = ins.run(t_m[first:], _rfu(gyro_m[first:]), _rfu(accel_m[first:]))
         sel = nav_idx[1:] - first
         C = Rotation.from_quat(run.q_xyzw[sel]).as_matrix()
-        nav = NavTrack(t_nav, np.concatenate([master_true.q_flu_enu[:1], _quat_flu(C)]),
+        nav = NavTrack(t_nav, np.concatenate([_quat_flu(C0[None]), _quat_flu(C)]),
                        np.concatenate([k_m.v_enu[:1], run.v_enu[sel]]),
                        np.concatenate([k_m.lat[:1], run.lat[sel]]),
                        np.concatenate([k_m.lon[:1], run.lon[sel]]),
