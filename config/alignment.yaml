@@ -110,6 +110,9 @@
     # ALIGNED needs the up misalignment standard deviation below this, arcmin.
     # Range (0, 10000]. Live: may change while running.
     aligned_yaw_std_arcmin: 3.0
+    # ALIGNED needs every gyro drift standard deviation below this, deg/h.
+    # Range (0, 100000]. Live: may change while running.
+    aligned_gyro_std_deg_h: 0.15
     # the criteria must hold this long before ALIGNED, s.
     # Range [0, 10000]. Live: may change while running.
     aligned_hold_s: 5.0

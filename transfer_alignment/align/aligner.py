@@ -460,12 +460,13 @@ class Aligner:
         self._count("free_inertial_entered")
 
     def _update_state(self, t: float) -> None:
-        """ALIGNING -> ALIGNED when the misalignment standard deviations stay below their
-        thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
+        """ALIGNING -> ALIGNED when the misalignment and gyro drift standard deviations stay
+        below their thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
         p = self.params
-        sd = self._std_si()[4:7]
-        ok = (max(sd[0], sd[1]) < p["aligned_level_std_arcmin"] * ARCMIN
-              and sd[2] < p["aligned_yaw_std_arcmin"] * ARCMIN)
+        sd = self._std_si()
+        ok = (max(sd[4], sd[5]) < p["aligned_level_std_arcmin"] * ARCMIN
+              and sd[6] < p["aligned_yaw_std_arcmin"] * ARCMIN
+              and max(sd[9:12]) < p["aligned_gyro_std_deg_h"] * DEG_H)
         if not ok:
             self._aligned_since = None
             self._state = AlignmentState.ALIGNING

@@ -168,6 +168,8 @@ PARAMETERS: tuple[Param, ...] = (
           open_low=True),
     Param("aligned_yaw_std_arcmin", 3.0, "float", "ALIGNED needs the up misalignment standard "
           "deviation below this, arcmin", 0.0, 1e4, live=True, open_low=True),
+    Param("aligned_gyro_std_deg_h", 0.15, "float", "ALIGNED needs every gyro drift standard "
+          "deviation below this, deg/h", 0.0, 1e5, live=True, open_low=True),
     Param("aligned_hold_s", 5.0, "float", "the criteria must hold this long before ALIGNED, s",
           0.0, 1e4, live=True),
 )

@@ -35,6 +35,15 @@ def load_params(params_file: str | None, overrides: dict) -> dict:
     return P.validate(values)
 
 
+def installation_params(truth) -> dict:
+    """What a calibrated installation knows of a simulated flight, as aligner parameters:
+    lever arm, nominal mounting and master latency."""
+    return {"lever_arm_m": np.asarray(truth.lever_arm_m, float).tolist(),
+            "mounting_rpy_deg": np.degrees(truth.mounting_rpy_rad).tolist(),
+            "master_latency_s": float(truth.master_latency_s),
+            "align_duration_s": float(truth.align_duration_s)}
+
+
 def flight_events(flight) -> Iterator[tuple[str, object]]:
     """A simulated flight as the aligner's input events, in the order a consumer receives them."""
     for kind, _, sample in flight.events():
@@ -83,13 +92,18 @@ def estimate_table(outputs: list[AlignmentOutput], flight) -> str:
     return "\n".join(lines)
 
 
-def simulate_and_align(scenario: str, seed: int | None, params: dict) -> int:
-    """Simulate ``scenario``, align it offline with ``params`` and print the comparison."""
+def simulate_and_align(scenario: str, seed: int | None, params: dict,
+                       overrides: dict | None = None) -> int:
+    """Simulate ``scenario``, align it offline with ``params`` (the installation's lever arm,
+    mounting and latency taken from the simulation unless in ``overrides``) and print the
+    comparison."""
+    overrides = overrides or {}
     from transfer_alignment.sim import load_scenario, simulate
 
     sc = load_scenario(scenario)
     print(f"simulating '{scenario}' ...", file=sys.stderr)
     flight = simulate(sc, seed=seed)
+    params = P.validate({**installation_params(flight.truth), **overrides}, base=params)
     outputs = align_flight(flight, params, progress=True)
     if not outputs:
         print("error: the aligner produced no output (no master data?)", file=sys.stderr)
