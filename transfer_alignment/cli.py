@@ -65,8 +65,8 @@ def _cmd_align_bag(args) -> int:
 
         from transfer_alignment.bag import align, io, make
 
-        params, intake_params, ignored = align.load_parameters(args.params_file,
-                                                               _parse_overrides(args.param))
+        params, node_params, ignored = align.load_parameters(args.params_file,
+                                                             _parse_overrides(args.param))
         remap = io.parse_remaps(args.remap, args.namespace)
         truth = None
         truth_file = args.truth or (None if args.no_truth else make.truth_path(args.input))
@@ -75,7 +75,7 @@ def _cmd_align_bag(args) -> int:
                 truth = make.load_truth(truth_file)
             except (OSError, ValueError) as err:
                 raise io.BagError(f"truth file {truth_file}: {err}") from None
-        result = align.align_bag(args.input, args.output, params, intake_params, remap,
+        result = align.align_bag(args.input, args.output, params, node_params, remap,
                                  args.namespace, args.storage, args.overwrite,
                                  progress=not args.no_progress and sys.stderr.isatty())
         result.ignored_params = ignored

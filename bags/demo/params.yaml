@@ -1,0 +1,117 @@
+# The installation of the simulated flight in this bag (scenario 'short', seed 20200707), written by make-bag:
+#   transfer-alignment align-bag bags/demo --params-file bags/demo/params.yaml
+# Parameters of transfer_alignment, in the ROS 2 params-file format: the live nodes read it
+# (`--ros-args --params-file`, the launch file) and so does the offline command
+# (`transfer-alignment align-bag --params-file`), with the same names.
+# Generated from the table in transfer_alignment/align/params.py by
+# `python -m transfer_alignment.ros.parameters config/alignment.yaml`; change values here,
+# names and descriptions there.
+/**:
+  ros__parameters:
+    # error filter: Kalman, fixed-xi H-infinity or adaptive compensation H-infinity.
+    # One of: kf | hinf | achinf. Fixed after start-up.
+    filter: achinf
+    # fixed robustness factor xi of the 'hinf' filter.
+    # Range (0, 1e+12]. Live: may change while running.
+    xi: 1.89
+    # seconds of alignment after which the estimates are applied once and the slave navigates
+    # free-inertially; 0 aligns continuously.
+    # Range [0, 1e+07]. Fixed after start-up.
+    align_duration_s: 60.0
+    # slave IMU position relative to the master IMU in the master body frame (FLU), m.
+    # Range [-1000, 1000] per element. Fixed after start-up.
+    lever_arm_m: [1.5, -6.0, 0.3]
+    # how much older the master data are than their stamps say, s.
+    # Range [0, 10]. Fixed after start-up.
+    master_latency_s: 0.0
+    # adaptation constant zeta of Eq. 52 (larger: xi larger, closer to Kalman).
+    # Range (0, 1e+12]. Live: may change while running.
+    zeta: 50.0
+    # gain coefficient sigma of the compensation, Eq. 47.
+    # Range (0, 1e+06]. Live: may change while running.
+    sigma: 1.0
+    # lower bound of the adaptive xi.
+    # Range (0, 1e+12]. Live: may change while running.
+    xi_min: 0.5
+    # upper bound of the adaptive xi.
+    # Range (0, 1e+12]. Live: may change while running.
+    xi_max: 1000.0
+    # p in C_P = xi^-p P_z of Eq. 48 (the OCR lost the exponent).
+    # Range [0, 10]. Live: may change while running.
+    compensation_exponent: 2.0
+    # adapt xi (Eqs. 51-52) before the positivity check of Eq. 43 (then the check fails only
+    # when a bound clips xi) or check with the previous xi first.
+    # One of: adapt_first | check_first. Fixed after start-up.
+    adapt_order: adapt_first
+    # L of the H-infinity cost: identity on the SI states (the paper's L = I), engineering (L =
+    # I on m, m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial
+    # standard deviations).
+    # One of: identity | engineering | initial_std. Fixed after start-up.
+    hinf_weighting: identity
+    # measurement update rate, Hz (at most the slave rate).
+    # Range [0.01, 1000]. Live: may change while running.
+    update_rate_hz: 10.0
+    # attitude residual: Euler angle differences (the paper's Eq. 18) or small-angle DCM (no
+    # Euler singularity).
+    # One of: euler | dcm. Fixed after start-up.
+    attitude_measurement: euler
+    # feedback: estimates fed back into the slave navigation and IMU compensation at every
+    # update; open_loop: the slave runs uncorrected and the estimates are applied once at the
+    # end of alignment.
+    # One of: feedback | open_loop. Fixed after start-up.
+    correction: feedback
+    # standard deviation of the velocity match noise (master error, lever arm, flexure), m/s.
+    # Range (0, 100]. Live: may change while running.
+    velocity_noise_m_s: 0.05
+    # standard deviation of the attitude match noise (master error, flexure, vibration), deg.
+    # Range (0, 90]. Live: may change while running.
+    attitude_noise_deg: 0.01
+    # slave gyro angle random walk for the process noise, deg/sqrt(h).
+    # Range (0, 1000]. Live: may change while running.
+    gyro_noise_deg_rt_h: 0.005
+    # slave accelerometer velocity random walk for the process noise, ug/sqrt(Hz).
+    # Range (0, 1e+06]. Live: may change while running.
+    accel_noise_ug_rt_hz: 10.0
+    # initial position error standard deviation, m.
+    # Range (0, 1e+06]. Fixed after start-up.
+    init_position_std_m: 5.0
+    # initial velocity error standard deviation, m/s.
+    # Range (0, 1000]. Fixed after start-up.
+    init_velocity_std_m_s: 0.1
+    # initial east/north misalignment standard deviation, deg.
+    # Range (0, 90]. Fixed after start-up.
+    init_level_std_deg: 0.5
+    # initial up (yaw) misalignment standard deviation, deg.
+    # Range (0, 180]. Fixed after start-up.
+    init_yaw_std_deg: 1.0
+    # initial accelerometer bias standard deviation, mg.
+    # Range (0, 1000]. Fixed after start-up.
+    init_accel_bias_std_mg: 0.2
+    # initial gyro drift standard deviation, deg/h.
+    # Range (0, 100000]. Fixed after start-up.
+    init_gyro_bias_std_deg_h: 2.0
+    # deliberate error of the slave's initial attitude (misalignment phi, ENU, deg) for
+    # convergence tests and the paper's experiment; 0 in operation.
+    # Range [-180, 180] per element. Fixed after start-up.
+    init_attitude_error_deg: [0.0, 0.0, 0.0]
+    # known nominal rotation of the slave body relative to the master body (roll, pitch, yaw
+    # about the master FLU axes, deg).
+    # Range [-180, 180] per element. Fixed after start-up.
+    mounting_rpy_deg: [0.1, -0.2, 0.5]
+    # master data older than this (slave stamp minus latest master stamp) make the filter coast:
+    # state DEGRADED.
+    # Range (0, 60]. Live: may change while running.
+    master_timeout_s: 0.5
+    # slave IMU gaps up to this are bridged by one longer step; longer gaps restart the
+    # alignment from the master.
+    # Range (0, 60]. Live: may change while running.
+    max_slave_gap_s: 0.1
+    # ALIGNED needs the east and north misalignment standard deviations below this, arcmin.
+    # Range (0, 10000]. Live: may change while running.
+    aligned_level_std_arcmin: 0.5
+    # ALIGNED needs the up misalignment standard deviation below this, arcmin.
+    # Range (0, 10000]. Live: may change while running.
+    aligned_yaw_std_arcmin: 3.0
+    # the criteria must hold this long before ALIGNED, s.
+    # Range [0, 10000]. Live: may change while running.
+    aligned_hold_s: 5.0

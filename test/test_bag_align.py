@@ -1,0 +1,78 @@
+"""align-bag against independent references: on a bag of a simulated flight it gives the
+aligner's own estimates on that flight (fed without messages or bags), and on the bundled demo
+flight it reaches ALIGNED with estimates near the truth beside the bag."""
+import dataclasses
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from transfer_alignment.align.aligner import Aligner
+from transfer_alignment.align.types import AlignmentState
+from transfer_alignment.bag import align, demo_bag, make
+from transfer_alignment.eval import metrics
+from transfer_alignment.eval.run import installation_params
+from transfer_alignment.sim import simulate
+
+DEG_H = math.pi / 180.0 / 3600.0
+ARCMIN = math.pi / 180.0 / 60.0
+
+
+def test_align_bag_gives_the_aligners_estimates_on_the_simulated_flight(tmp_path):
+    """The reference: the aligner fed the simulator's samples directly, at the stamps the
+    messages carry (whole nanoseconds).  The messages differ from the samples by rounding only
+    (a normalised quaternion, the body-frame twist, degrees)."""
+    scenario = {"extends": "short", "duration_s": 30.0, "align_duration_s": 25.0}
+    bag, truth, _ = make.make_bag(scenario, 7, tmp_path / "flight", start_time_s=0.0)
+    params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})
+    result = align.align_bag(bag, tmp_path / "out", params, node)
+    flight = simulate(scenario, seed=7)
+    assert params == {**params, **installation_params(flight.truth)}
+    events = ((kind, dataclasses.replace(s, t=float(make.bag_seconds(0, [t])[0])))
+              for kind, t, s in flight.events())
+    reference = Aligner(params).run(events)
+    assert [o.t for o in result.outputs] == [o.t for o in reference]
+    for a, b in zip(result.outputs, reference):
+        assert a.state == b.state
+        np.testing.assert_allclose(a.phi_enu, b.phi_enu, rtol=0, atol=1e-13)
+        np.testing.assert_allclose(a.gyro_bias_flu, b.gyro_bias_flu, rtol=0, atol=1e-9 * DEG_H)
+        np.testing.assert_allclose(a.accel_bias_flu, b.accel_bias_flu, rtol=0, atol=1e-13)
+
+
+@pytest.fixture(scope="module")
+def demo(tmp_path_factory):
+    bag = demo_bag()
+    out = tmp_path_factory.mktemp("demo") / "aligned"
+    proc = subprocess.run([sys.executable, "-m", "transfer_alignment.cli", "align-bag",
+                           str(bag), "--output", str(out), "--params-file",
+                           str(bag / make.PARAMS_FILE)], capture_output=True, text=True,
+                          timeout=300)
+    assert proc.returncode == 0, proc.stderr
+    params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})
+    result = align.align_bag(bag, tmp_path_factory.mktemp("demo2") / "aligned", params, node)
+    return bag, proc.stdout, result, make.load_truth(bag / make.TRUTH_FILE)
+
+
+def test_the_demo_bag_is_small_and_self_contained(demo):
+    bag = demo[0]
+    size = sum(f.stat().st_size for f in bag.iterdir())
+    assert size < 10e6
+    assert {p.name for p in bag.iterdir()} >= {"metadata.yaml", make.TRUTH_FILE,
+                                               make.PARAMS_FILE}
+
+
+def test_demo_alignment_reaches_aligned_with_estimates_near_the_truth(demo):
+    _, stdout, result, truth = demo
+    outs = result.outputs
+    assert metrics.first_time_in_state(outs, AlignmentState.ALIGNED) is not None
+    k = metrics.end_of_alignment(outs)
+    assert k is not None and outs[k - 1].state == AlignmentState.ALIGNED
+    errors = metrics.run_errors(outs, truth)
+    # At the end of the alignment: the paper's arcminute-level attitude and the slave gyro
+    # drift (1.2 deg/h per axis) estimated to a fraction of itself.
+    level = np.hypot(errors.attitude_enu[k, 0], errors.attitude_enu[k, 1]) / ARCMIN
+    assert level < 1.0 and abs(errors.attitude_enu[k, 2]) / ARCMIN < 3.0
+    assert np.all(np.abs(errors.gyro_bias_flu[k]) < 0.5 * np.abs(truth.gyro_bias_flu))
+    assert "ALIGNED after" in stdout and "truth" in stdout

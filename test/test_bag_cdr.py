@@ -1,0 +1,189 @@
+"""The bag commands' fast CDR against the two reference implementations: decoded inputs equal
+rosbags' deserialisation of rclpy's bytes, field by field; encoded outputs deserialise with
+rclpy (and rosbags) to the very message encoded."""
+import numpy as np
+from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import Vector3Stamped
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from nav_msgs.msg import Odometry
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import Imu, NavSatFix
+from std_msgs.msg import Float64
+
+from transfer_alignment.bag import cdr, io
+
+FLOATS = st.floats(allow_nan=False, width=64)
+TEXT = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",),
+                             exclude_characters="\x00"), max_size=13)
+STAMPS = st.builds(lambda s, n: Time(sec=s, nanosec=n), st.integers(0, 2**31 - 1),
+                   st.integers(0, 999_999_999))
+SETTINGS = settings(max_examples=60, deadline=None)
+_UNSET = object()
+
+
+def _fields(obj, prefix=""):
+    """{dotted field name: value} of a message object (rclpy, rosbags or the fast decoder's),
+    sequences as tuples of floats."""
+    names = getattr(obj, "__slots__", None)
+    if hasattr(obj, "get_fields_and_field_types"):
+        names = list(obj.get_fields_and_field_types())
+    elif hasattr(obj, "__dataclass_fields__"):
+        names = [n for n in obj.__dataclass_fields__ if n != "__msgtype__"]
+    out = {}
+    for name in names:
+        v = getattr(obj, name, _UNSET)
+        if name.startswith("_") or name.isupper() or v is _UNSET:
+            continue
+        if isinstance(v, bytes):  # rclpy's 'byte' fields; rosbags gives an int
+            v = v[0]
+        if isinstance(v, (int, float, str)):
+            out[prefix + name] = v
+        elif isinstance(v, np.ndarray) or (isinstance(v, (list, tuple)) and all(
+                isinstance(x, (int, float)) for x in v)):
+            out[prefix + name] = tuple(float(x) for x in v)
+        elif isinstance(v, (list, tuple)):
+            for i, x in enumerate(v):
+                out.update(_fields(x, f"{prefix}{name}[{i}]."))
+        else:
+            out.update(_fields(v, prefix + name + "."))
+    return out
+
+
+def _decoded_equal(msg, msgtype):
+    raw = serialize_message(msg)
+    fast = cdr.FAST[msgtype](raw)
+    reference = io.typestore().deserialize_cdr(raw, msgtype)
+    a, b = _fields(fast), _fields(reference)
+    assert a.keys() == b.keys()
+    for k in a:
+        assert a[k] == b[k], k
+
+
+@SETTINGS
+@given(STAMPS, TEXT, st.lists(FLOATS, min_size=37, max_size=37))
+def test_fast_imu_decoding_equals_rosbags(stamp, frame, v):
+    m = Imu()
+    m.header.stamp, m.header.frame_id = stamp, frame
+    o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
+    o.x, o.y, o.z, o.w = v[0:4]
+    m.orientation_covariance = v[4:13]
+    w.x, w.y, w.z = v[13:16]
+    m.angular_velocity_covariance = v[16:25]
+    a.x, a.y, a.z = v[25:28]
+    m.linear_acceleration_covariance = v[28:37]
+    _decoded_equal(m, "sensor_msgs/msg/Imu")
+
+
+@SETTINGS
+@given(STAMPS, TEXT, TEXT, st.lists(FLOATS, min_size=85, max_size=85))
+def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
+    m = Odometry()
+    m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, frame, child
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v[0:7]
+    m.pose.covariance = v[7:43]
+    t = m.twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = v[43:49]
+    m.twist.covariance = v[49:85]
+    _decoded_equal(m, "nav_msgs/msg/Odometry")
+
+
+@SETTINGS
+@given(STAMPS, TEXT, st.integers(-2, 2), st.integers(0, 15), st.lists(FLOATS, min_size=12,
+                                                                       max_size=12),
+       st.integers(0, 3))
+def test_fast_nav_sat_fix_decoding_equals_rosbags(stamp, frame, status, service, v, cov_type):
+    m = NavSatFix()
+    m.header.stamp, m.header.frame_id = stamp, frame
+    m.status.status, m.status.service = status, service
+    m.latitude, m.longitude, m.altitude = v[0:3]
+    m.position_covariance = v[3:12]
+    m.position_covariance_type = cov_type
+    _decoded_equal(m, "sensor_msgs/msg/NavSatFix")
+
+
+def test_big_endian_cdr_goes_to_rosbags():
+    ts = io.typestore()
+    Imu_, Header, Time_ = (ts.types[n] for n in ("sensor_msgs/msg/Imu", "std_msgs/msg/Header",
+                                                 "builtin_interfaces/msg/Time"))
+    V3, Q = ts.types["geometry_msgs/msg/Vector3"], ts.types["geometry_msgs/msg/Quaternion"]
+    msg = Imu_(header=Header(stamp=Time_(sec=5, nanosec=7), frame_id="slave_imu"),
+               orientation=Q(x=0.0, y=0.0, z=0.0, w=1.0), orientation_covariance=np.zeros(9),
+               angular_velocity=V3(x=0.1, y=0.2, z=0.3), angular_velocity_covariance=np.zeros(9),
+               linear_acceleration=V3(x=1.0, y=2.0, z=9.8),
+               linear_acceleration_covariance=np.zeros(9))
+    raw = bytes(ts.serialize_cdr(msg, "sensor_msgs/msg/Imu", little_endian=False))
+    assert raw[:2] == b"\x00\x00"
+    decoded = cdr.decoder("sensor_msgs/msg/Imu", ts)(raw)
+    assert (decoded.angular_velocity.y, decoded.header.stamp.nanosec) == (0.2, 7)
+
+
+def _round_trip(msg):
+    raw = cdr.encoder(io.type_string(type(msg)))(msg)
+    assert deserialize_message(raw, type(msg)) == msg
+    reference = io.typestore().deserialize_cdr(raw, io.type_string(type(msg)))
+    assert _fields(reference) == _fields(msg)
+
+
+@SETTINGS
+@given(STAMPS, TEXT, st.lists(FLOATS, min_size=3, max_size=3), FLOATS)
+def test_vector3_stamped_and_float64_encoding_round_trips(stamp, frame, v, x):
+    m = Vector3Stamped()
+    m.header.stamp, m.header.frame_id = stamp, frame
+    m.vector.x, m.vector.y, m.vector.z = v
+    _round_trip(m)
+    _round_trip(Float64(data=x))
+
+
+@SETTINGS
+@given(STAMPS, TEXT, TEXT, st.lists(FLOATS, min_size=85, max_size=85))
+def test_odometry_encoding_round_trips(stamp, frame, child, v):
+    m = Odometry()
+    m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, frame, child
+    p, o = m.pose.pose.position, m.pose.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v[0:7]
+    m.pose.covariance = v[7:43]
+    t = m.twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = v[43:49]
+    m.twist.covariance = v[49:85]
+    _round_trip(m)
+
+
+@SETTINGS
+@given(STAMPS, TEXT, st.integers(-2, 2), st.integers(0, 15),
+       st.lists(FLOATS, min_size=12, max_size=12), st.integers(0, 3))
+def test_nav_sat_fix_encoding_round_trips(stamp, frame, status, service, v, cov_type):
+    m = NavSatFix()
+    m.header.stamp, m.header.frame_id = stamp, frame
+    m.status.status, m.status.service = status, service
+    m.latitude, m.longitude, m.altitude = v[0:3]
+    m.position_covariance = v[3:12]
+    m.position_covariance_type = cov_type
+    _round_trip(m)
+
+
+STATUS = st.builds(
+    lambda level, name, message, hw, kvs: DiagnosticStatus(
+        level=bytes([level]), name=name, message=message, hardware_id=hw,
+        values=[KeyValue(key=k, value=v) for k, v in kvs]),
+    st.integers(0, 3), TEXT, TEXT, TEXT, st.lists(st.tuples(TEXT, TEXT), max_size=6))
+
+
+@SETTINGS
+@given(STATUS, STAMPS, TEXT, st.lists(STATUS, max_size=3))
+def test_diagnostics_encoding_round_trips(status, stamp, frame, statuses):
+    _round_trip(status)
+    arr = DiagnosticArray(status=statuses)
+    arr.header.stamp, arr.header.frame_id = stamp, frame
+    raw = cdr.encoder("diagnostic_msgs/msg/DiagnosticArray")(arr)
+    assert deserialize_message(raw, DiagnosticArray) == arr
+
+
+def test_other_types_are_left_to_rclpy():
+    from rosgraph_msgs.msg import Clock
+
+    assert cdr.encoder("rosgraph_msgs/msg/Clock") is serialize_message
+    m = Clock(clock=Time(sec=3, nanosec=4))
+    assert deserialize_message(cdr.encoder("rosgraph_msgs/msg/Clock")(m), Clock) == m

@@ -1,0 +1,301 @@
+"""``align-bag``: the aligner over a bag's contract input topics as fast as the machine allows,
+every output topic into a new bag, and a short summary.
+
+The messages go through the same two modules as in the live node: ros/intake.py
+(``MessageIntake``: checks, frames, time order, odometry/fix pairing, conversion) and
+ros/outputs.py (``OutputBuilder``: every output message of an epoch), so the same messages give
+the same estimates live and offline.  The inputs are read in log-time order (the order a
+subscriber would have received them); the aligner's estimates depend only on the stamps and the
+per-topic order.
+
+Outputs: the seven topics of ``OUTPUT_TOPICS`` at every epoch, stamped at the epoch (the slave
+stamp) with log time = stamp, and ``/diagnostics`` (a DiagnosticArray of the status) at the
+first epoch of every ``diagnostics_period_s`` of bag time, as the node's timer; all under
+``namespace``.  The status's input ages are taken at the epoch's stamp.
+
+Topics: the contract's relative names resolved under ``namespace`` (default '/'), or any bag
+topic remapped onto them (``{"/imu/data": "slave/imu"}``).  A bag without slave/imu,
+master/odometry or master/fix gets a BagError listing its topics and how to remap them.
+"""
+from __future__ import annotations
+
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+from . import io
+from .io import BagError
+
+#: Contract input topic -> message type; master/imu is optional.
+INPUTS = {
+    "slave/imu": "sensor_msgs/msg/Imu",
+    "master/odometry": "nav_msgs/msg/Odometry",
+    "master/fix": "sensor_msgs/msg/NavSatFix",
+    "master/imu": "sensor_msgs/msg/Imu",
+}
+REQUIRED = ("slave/imu", "master/odometry", "master/fix")
+#: The node whose params-file sections apply (as the live alignment node's).
+NODE_NAME = "/alignment"
+DIAGNOSTICS_TOPIC = "/diagnostics"
+NS_PER_S = 1_000_000_000
+
+
+# ---------------------------------------------------------------------------- parameters
+def load_parameters(params_file: str | None, overrides: Mapping[str, Any]
+                    ) -> tuple[dict, dict, list[str]]:
+    """(aligner parameters, node parameters, ignored names): defaults, then the params file's
+    sections for :data:`NODE_NAME` (and ``/**``), then ``overrides``, each validated by its
+    table.  Node parameters are the alignment node's own (frames and axes of the intake,
+    ``diagnostics_period_s``, ...).  An unknown name in ``overrides`` is a ParameterError; in
+    the file it is ignored (other nodes of the graph may share the file) and returned."""
+    from transfer_alignment.align import params as P
+    from transfer_alignment.align.params import ParameterError
+    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
+    from transfer_alignment.ros.parameters import ROS_BUILTIN, read_params_file
+
+    aligner_names = {p.name for p in P.PARAMETERS}
+    node_params = {p.name: p for p in NODE_PARAMETERS}
+    values: dict[str, Any] = {}
+    ignored: list[str] = []
+    if params_file:
+        try:
+            from_file = read_params_file(params_file, NODE_NAME)
+        except (OSError, ValueError) as err:
+            raise BagError(f"params file {params_file}: {err}") from None
+        for name, value in from_file.items():
+            if name in aligner_names or name in node_params:
+                values[name] = value
+            elif name not in ROS_BUILTIN:
+                ignored.append(name)
+    for name, value in overrides.items():
+        if name not in aligner_names and name not in node_params:
+            raise ParameterError(name, "unknown parameter")
+        values[name] = value
+    aligner = P.validate({k: v for k, v in values.items() if k in aligner_names})
+    node = {name: p.validate(values.get(name, p.default)) for name, p in node_params.items()}
+    return aligner, node, ignored
+
+
+# ---------------------------------------------------------------------------- topics
+def input_topics(types: Mapping[str, str], namespace: str = "/",
+                 remap: Mapping[str, str] | None = None) -> dict[str, str]:
+    """{contract input topic: bag topic} of a bag with topic ``types`` ({topic: msgtype}).
+    ``remap``: {bag topic: contract topic}, names absolute (io.parse_remaps).  BagError for a
+    remapped topic the bag lacks, a wrong type, or a required input missing."""
+    remap = dict(remap or {})
+    wanted = {io.resolve(c, namespace): c for c in INPUTS}
+    chosen: dict[str, str] = {}
+    for src, dst in remap.items():
+        if src not in types:
+            raise BagError(f"--remap {src}:={dst}: the bag has no topic {src}")
+        if dst not in wanted:
+            names = ", ".join(sorted(wanted))
+            raise BagError(f"--remap {src}:={dst}: {dst} is not an input topic ({names})")
+        chosen[wanted[dst]] = src
+    for name, contract in wanted.items():
+        if contract not in chosen and name in types and name not in remap:
+            chosen[contract] = name
+    for contract, topic in chosen.items():
+        if types[topic] != INPUTS[contract]:
+            raise BagError(f"topic {topic} has type {types[topic]}, but {contract} needs "
+                           f"{INPUTS[contract]}")
+    missing = [c for c in REQUIRED if c not in chosen]
+    if missing:
+        listing = "\n".join(f"  {t}  [{types[t]}]" for t in sorted(types)) or "  (none)"
+        raise BagError(
+            f"the bag has no {', '.join(io.resolve(c, namespace) for c in missing)}; its "
+            f"topics are:\n{listing}\nremap recorded names onto the inputs, e.g. "
+            f"--remap /imu/data:={missing[0]}" + ("" if namespace == "/" else
+                                                  f" (namespace {namespace})"))
+    return chosen
+
+
+# ---------------------------------------------------------------------------- the run
+@dataclass
+class AlignBagResult:
+    """What an align-bag run did: the aligner ``outputs``, the ``intake`` (its counters), the
+    ``topics`` used ({contract: bag topic}), the number of input ``messages`` read, the bag
+    time they span (``span_s``), the wall time (``elapsed_s``) and the output bag with the
+    number of messages ``written``; the aligner ``params`` and the ``node_params``."""
+
+    outputs: list
+    intake: Any
+    topics: dict
+    messages: int
+    span_s: float
+    elapsed_s: float
+    output: Path
+    written: int
+    params: dict
+    node_params: dict
+    ignored_params: list = field(default_factory=list)
+
+    @property
+    def real_time_factor(self) -> float:
+        """Bag time aligned per wall-clock second."""
+        return self.span_s / self.elapsed_s if self.elapsed_s > 0 else math.inf
+
+
+def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, Any] | None = None,
+              node_params: Mapping[str, Any] | None = None,
+              remap: Mapping[str, str] | None = None, namespace: str = "/",
+              storage: str = "mcap", overwrite: bool = False,
+              progress: bool = False) -> AlignBagResult:
+    """Run the aligner over ``input_bag`` and write every output topic to the new bag
+    ``output`` (module docstring).  ``params``: aligner parameters (validated; defaults for
+    the rest); ``node_params``: the alignment node's own (intake frames and axes,
+    ``diagnostics_period_s``; defaults for the rest)."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from transfer_alignment.align import params as P
+    from transfer_alignment.align.aligner import Aligner
+    from transfer_alignment.ros.intake import MessageIntake
+    from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
+    from transfer_alignment.ros.qos import output_qos
+
+    from .cdr import decoder, encoder
+
+    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
+
+    params = P.validate(dict(params or {}))
+    node_params = {**{p.name: p.default for p in NODE_PARAMETERS}, **(node_params or {})}
+    diag_period_ns = round(node_params["diagnostics_period_s"] * NS_PER_S)
+    out_path = io.prepare_output(output, overwrite)
+    t_start = time.perf_counter()
+    with io.open_bag(input_bag) as reader:
+        topics = input_topics(io.topic_types(reader), namespace, remap)
+        by_bag = {bag: contract for contract, bag in topics.items()}
+        counts = {c.topic: c.msgcount for c in reader.connections}
+        total = sum(counts[t] for t in by_bag)
+        aligner = Aligner(params)
+        intake = MessageIntake(aligner, node_params)
+        handler = {"slave/imu": intake.on_slave_imu, "master/odometry": intake.on_master_odometry,
+                   "master/fix": intake.on_master_fix, "master/imu": intake.on_master_imu}
+        ts = io.typestore()
+        dispatch = {bag: (decoder(INPUTS[c], ts), handler[c]) for bag, c in by_bag.items()}
+        builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
+                                node_params["slave_frame"], params["filter"])
+        outputs: list = []
+        first_ns = last_ns = None
+        n = 0
+        with io.BagWriter(out_path, storage) as bag:
+            qos = output_qos()
+            fields = list(OUTPUT_TOPICS.items())
+            conns = [(name, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls), qos),
+                      encoder(io.type_string(cls)))
+                     for name, (topic, cls) in fields]
+            diag_conn = bag.add_topic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
+                                      qos)
+            diag_encode = encoder("diagnostic_msgs/msg/DiagnosticArray")
+            next_diag_ns = None
+
+            def write(outs: list) -> None:
+                nonlocal next_diag_ns
+                for out in outs:
+                    msgs = builder.build(out, intake.origin, intake.values(out.t))
+                    st = msgs.misalignment.header.stamp
+                    log_ns = st.sec * NS_PER_S + st.nanosec
+                    for (name, conn, encode) in conns:
+                        bag.write_raw(conn, log_ns, encode(getattr(msgs, name)))
+                    if next_diag_ns is None or log_ns >= next_diag_ns:
+                        arr = DiagnosticArray(status=[msgs.status])
+                        arr.header.stamp = st
+                        bag.write_raw(diag_conn, log_ns, diag_encode(arr))
+                        next_diag_ns = log_ns + diag_period_ns
+                    outputs.append(out)
+
+            stream = io.messages(reader, list(by_bag))
+            if progress:
+                from tqdm import tqdm
+
+                stream = tqdm(stream, total=total, unit="msg", unit_scale=True,
+                              desc="align-bag", file=sys.stderr, mininterval=0.5)
+            try:
+                for topic, log_ns, raw in stream:
+                    if first_ns is None:
+                        first_ns = log_ns
+                    last_ns = log_ns
+                    n += 1
+                    decode, handle = dispatch[topic]
+                    try:
+                        msg = decode(raw)
+                    except Exception as err:  # noqa: BLE001 - a corrupt message payload
+                        raise BagError(f"{input_bag}: message {n} ({topic}, log time "
+                                       f"{log_ns} ns) is corrupt ({io.describe(err)})") from None
+                    outs = handle(msg)
+                    if outs:
+                        write(outs)
+                write(intake.flush())
+            except BagError as err:
+                raise BagError(f"{err}; the outputs up to there are in {out_path}") from None
+            finally:
+                if progress:
+                    stream.close()
+            written = bag.count
+    span = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
+    return AlignBagResult(outputs, intake, topics, n, span, time.perf_counter() - t_start,
+                          out_path, written, params, node_params)
+
+
+# ---------------------------------------------------------------------------- summary
+def summary(result: AlignBagResult, truth=None) -> str:
+    """Final estimates with their standard deviations, the state, the time to ALIGNED and what
+    each input delivered; with a ``truth`` (make.BagTruth) the errors against it too."""
+    from transfer_alignment.align.types import AlignmentState
+    from transfer_alignment.eval import metrics
+    from transfer_alignment.eval.run import ARCMIN, DEG_H, MG, estimate_table
+
+    outs = result.outputs
+    lines = [f"{result.messages} input messages over {result.span_s:.1f} s of bag time in "
+             f"{result.elapsed_s:.2f} s ({result.real_time_factor:.0f}x real time); "
+             f"{len(outs)} epochs, {result.written} messages written to {result.output}",
+             "inputs: " + ", ".join(f"{c} <- {t}" for c, t in sorted(result.topics.items()))]
+    for topic, counters in result.intake.counters.items():
+        if counters.received:
+            rej = ", ".join(f"{k} {v}" for k, v in sorted(counters.rejected.items()))
+            lines.append(f"  {topic}: {counters.received} received, "
+                         f"{counters.rejected_total} refused" + (f" ({rej}; last: "
+                                                               f"{counters.last_rejection})"
+                                                               if rej else ""))
+    unmatched = {k: v for k, v in result.intake.unmatched.items() if v}
+    if unmatched:
+        lines.append("  unpaired: " + ", ".join(f"{k} {v}" for k, v in unmatched.items()))
+    if result.ignored_params:
+        lines.append("params file: ignored (not the aligner's): "
+                     + ", ".join(result.ignored_params))
+    if not outs:
+        lines.append("no alignment output: the inputs never covered each other (see above)")
+        return "\n".join(lines)
+    lines.append(f"filter {result.params['filter']}")
+    if truth is not None:
+        lines.append(estimate_table(outs, _FlightTruth(truth)))
+        return "\n".join(lines)
+    final = outs[-1]
+    rows = []
+    for i, ax in enumerate("xyz"):
+        rows.append((f"gyro bias {ax} (deg/h)", final.gyro_bias_flu[i] / DEG_H,
+                     final.gyro_bias_std_flu[i] / DEG_H))
+    for i, ax in enumerate("xy"):
+        rows.append((f"accel bias {ax} (mg)", final.accel_bias_flu[i] / MG,
+                     final.accel_bias_std_flu[i] / MG))
+    for i, ax in enumerate(("east", "north", "up")):
+        rows.append((f"misalignment {ax} (arcmin)", final.phi_enu[i] / ARCMIN,
+                     final.phi_std[i] / ARCMIN))
+    lines.append(f"{'quantity':<28}{'estimate':>11}{'1-sigma':>10}")
+    lines += [f"{name:<28}{est:11.4f}{sd:10.4f}" for name, est, sd in rows]
+    t_aligned = metrics.first_time_in_state(outs, AlignmentState.ALIGNED)
+    t0 = outs[0].t
+    lines.append(f"state {final.state.value} at t = {final.t - t0:.1f} s; ALIGNED after "
+                 + ("never" if t_aligned is None else f"{t_aligned - t0:.1f} s")
+                 + f"; xi = {final.xi:.3g}")
+    return "\n".join(lines)
+
+
+class _FlightTruth:
+    """A truth sidecar where eval.run.estimate_table expects a flight (``.truth``)."""
+
+    def __init__(self, truth):
+        self.truth = truth
