@@ -11,8 +11,8 @@ bytes (nothing is deserialised) when their log time comes: message k at wall tim
 - ``start_offset_s``: skip the first seconds of the bag (log time);
 - ``topics``: only these bag topics; ``remap``: {bag topic: published topic};
 - ``loop``: start again at the end until stopped;
-- ``wait_for_subscribers``: hold the first message until every publisher has a subscriber;
-  ``delay_s``: then wait that long.
+- ``wait_for_subscribers``: hold the first message until every publisher (with ``clock_hz``,
+  /clock's too) has a subscriber; ``delay_s``: then wait that long.
 Ctrl-C or SIGTERM stops it between two messages.
 """
 from __future__ import annotations
@@ -128,8 +128,8 @@ def _play(session, reader, selected, classes, types, start_ns, end_ns, rate, loo
         log(f"  {topic}  [{types[topic]}]" + (f"  -> {name}" if name != topic else ""))
     if wait_for_subscribers:
         log("waiting for a subscriber on every topic ...")
-        while not stop.is_set() and any(p.get_subscription_count() == 0
-                                        for p in publishers.values()):
+        waiting = list(publishers.values()) + ([clock_pub] if clock_pub else [])
+        while not stop.is_set() and any(p.get_subscription_count() == 0 for p in waiting):
             stop.wait(0.05)
     if delay_s > 0.0:
         stop.wait(delay_s)
@@ -140,13 +140,14 @@ def _play(session, reader, selected, classes, types, start_ns, end_ns, rate, loo
     scale = 1e-9 / rate
     while not stop.is_set():
         wall0 = time.perf_counter()
-        next_clock_ns = float(start_ns)
+        tick = 0
         for topic, log_ns, raw in io.messages(reader, list(selected), start_ns=start_ns):
             if clock_pub is not None:
-                while next_clock_ns <= log_ns and not stop.is_set():
-                    _wait_until(wall0 + (next_clock_ns - start_ns) * scale, stop)
-                    clock_pub.publish(Clock(clock=stamp_from_ns(int(next_clock_ns))))
-                    next_clock_ns += period_ns
+                while (tick_ns := start_ns + round(tick * period_ns)) <= log_ns \
+                        and not stop.is_set():
+                    _wait_until(wall0 + (tick_ns - start_ns) * scale, stop)
+                    clock_pub.publish(Clock(clock=stamp_from_ns(tick_ns)))
+                    tick += 1
             _wait_until(wall0 + (log_ns - start_ns) * scale, stop)
             if stop.is_set():
                 break
