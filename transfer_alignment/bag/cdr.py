@@ -210,6 +210,8 @@ _D6 = struct.Struct("<6d")
 _D36 = struct.Struct("<36d")
 _D12 = struct.Struct("<12d")
 _ZEROS = bytes(8)
+#: A string's NUL and the padding after it, by its length with the NUL modulo 4.
+_NUL_PAD = (b"\x00", b"\x00\x00\x00\x00", b"\x00\x00\x00", b"\x00\x00")
 
 
 def _pad(buf: bytearray, n: int) -> None:
@@ -287,15 +289,18 @@ def _put_status(buf: bytearray, m) -> None:
     values = m.values
     _pad(buf, 4)
     buf += _U32.pack(len(values))
-    pad = 0
+    if not values:
+        return
+    # key, value, key, ...: each string with its NUL and the padding to the next one's length.
     parts = []
+    n = 0
     for kv in values:
         for s in (kv.key, kv.value):
             b = s.encode()
             n = len(b) + 1
-            parts.append(_ZEROS[:pad] + _U32.pack(n) + b + b"\x00")
-            pad = -n % 4
-    buf += b"".join(parts)
+            parts += (_U32.pack(n), b, _NUL_PAD[n % 4])
+    joined = b"".join(parts)
+    buf += joined[:len(joined) - (-n % 4)]     # no padding after the last string
 
 
 def encode_diagnostic_status(m) -> bytes:

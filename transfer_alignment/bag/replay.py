@@ -11,8 +11,9 @@ bytes (nothing is deserialised) when their log time comes: message k at wall tim
 - ``start_offset_s``: skip the first seconds of the bag (log time);
 - ``topics``: only these bag topics; ``remap``: {bag topic: published topic};
 - ``loop``: start again at the end until stopped;
-- ``wait_for_subscribers``: hold the first message until every publisher (with ``clock_hz``,
-  /clock's too) has a subscriber; ``delay_s``: then wait that long.
+- ``wait_for_subscribers``: hold the first message until every topic's publisher has a
+  subscriber (not /clock's: nodes without ``use_sim_time`` never subscribe to it);
+  ``delay_s``: then wait that long.
 Ctrl-C or SIGTERM stops it between two messages.
 """
 from __future__ import annotations
@@ -128,8 +129,8 @@ def _play(session, reader, selected, classes, types, start_ns, end_ns, rate, loo
         log(f"  {topic}  [{types[topic]}]" + (f"  -> {name}" if name != topic else ""))
     if wait_for_subscribers:
         log("waiting for a subscriber on every topic ...")
-        waiting = list(publishers.values()) + ([clock_pub] if clock_pub else [])
-        while not stop.is_set() and any(p.get_subscription_count() == 0 for p in waiting):
+        while not stop.is_set() and any(p.get_subscription_count() == 0
+                                        for p in publishers.values()):
             stop.wait(0.05)
     if delay_s > 0.0:
         stop.wait(delay_s)
