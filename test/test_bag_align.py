@@ -63,6 +63,18 @@ def test_the_demo_bag_is_small_and_self_contained(demo):
                                                make.PARAMS_FILE}
 
 
+def test_the_demo_params_file_holds_the_whole_table_and_the_flights_installation(demo):
+    """Regenerate it with ``make.write_params(bag, make.load_truth(bag / 'truth.npz'))``."""
+    from transfer_alignment.align.params import PARAMETERS
+    from transfer_alignment.ros.parameters import read_params_file
+
+    bag, _, _, truth = demo
+    values = read_params_file(bag / make.PARAMS_FILE)
+    assert set(values) == {p.name for p in PARAMETERS}
+    for name, value in installation_params(truth).items():
+        assert values[name] == pytest.approx(value, abs=1e-12), name
+
+
 def test_demo_alignment_reaches_aligned_with_estimates_near_the_truth(demo):
     _, stdout, result, truth = demo
     outs = result.outputs

@@ -133,10 +133,8 @@ def make_bag(scenario, seed: int | None, output: str | Path, storage: str = "mca
     write it to the bag ``output`` with its truth and params file (module docstring).
     Returns (the bag path, the truth, the number of messages)."""
     from transfer_alignment.align.types import NavSolution
-    from transfer_alignment.eval.run import installation_params
     from transfer_alignment.ros import convert as C
     from transfer_alignment.ros.intake import INTAKE_PARAMETERS
-    from transfer_alignment.ros.parameters import params_file_text
     from transfer_alignment.ros.qos import sensor_publisher_qos
     from transfer_alignment.sim import load_scenario, simulate
 
@@ -190,8 +188,21 @@ def make_bag(scenario, seed: int | None, output: str | Path, storage: str = "mca
         bag.set_custom_data("transfer_alignment.scenario", str(sc["name"]))
         bag.set_custom_data("transfer_alignment.seed", str(flight.seed))
     truth = save_truth(out / TRUTH_FILE, flight, start_ns)
-    header = (f"# The installation of the simulated flight in this bag (scenario "
-              f"'{sc['name']}', seed {flight.seed}), written by make-bag:\n"
-              f"#   transfer-alignment align-bag {out} --params-file {out / PARAMS_FILE}\n")
-    (out / PARAMS_FILE).write_text(header + params_file_text(installation_params(truth)))
+    write_params(out, truth)
     return out, truth, count
+
+
+def write_params(bag: Path, truth: BagTruth) -> Path:
+    """The params file of a simulated bag (module docstring) from its truth: every parameter
+    of the table, the installation and alignment duration from the flight."""
+    from transfer_alignment.eval.run import installation_params
+    from transfer_alignment.ros.parameters import params_file_text
+
+    name = truth.scenario.get("name", "custom")
+    header = (f"# The installation of the simulated flight in this bag (scenario '{name}', "
+              f"seed {truth.seed}), written by make-bag:\n"
+              f"#   transfer-alignment align-bag {bag} --output {bag}_aligned "
+              f"--params-file {bag / PARAMS_FILE}\n")
+    path = bag / PARAMS_FILE
+    path.write_text(header + params_file_text(installation_params(truth)))
+    return path
