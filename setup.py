@@ -40,6 +40,9 @@ setup(
     entry_points={
         "console_scripts": [
             "transfer-alignment = transfer_alignment.cli:main",
+            "master_bridge = transfer_alignment.ros.master_bridge:main",
+            "slave_imu = transfer_alignment.ros.slave_imu:main",
+            "alignment = transfer_alignment.ros.alignment_node:main",
         ],
     },
 )

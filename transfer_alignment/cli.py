@@ -203,6 +203,13 @@ def _add_bag_parsers(sub) -> None:
     p.set_defaults(func=_cmd_make_bag)
 
 
+def _cmd_demo(args) -> int:
+    from transfer_alignment.ros.demo import run_demo
+
+    return run_demo(args.scenario, args.seed, args.rate, args.params_file,
+                    _parse_overrides(args.param))
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="transfer-alignment",
@@ -234,6 +241,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-figures", action="store_true", help="skip the PNG figures")
     p.set_defaults(func=_cmd_experiment)
     _add_bag_parsers(sub)
+
+    p = sub.add_parser("demo", help="a simulated flight through the live ROS graph (three "
+                       "node processes): progress of the alignment, then its estimates "
+                       "against the simulated truth")
+    _add_simulation_args(p)
+    p.add_argument("--rate", type=float, default=5.0,
+                   help="simulated seconds per wall-clock second (default 5)")
+    p.set_defaults(func=_cmd_demo)
     return parser
 
 

@@ -39,8 +39,9 @@ INPUT_TOPICS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX, MASTER_IMU)
 #: Odometry or fix messages held while waiting for their partner (1 s at 100 Hz).
 PAIR_BUFFER = 100
 
-#: Node-only parameters of the intake (the alignment node and align-bag declare them).
-INTAKE_PARAMETERS: tuple[Param, ...] = (
+#: The graph's frame names, declared by every node (the bridges publish in them, the alignment
+#: node expects them on its inputs and writes its outputs in them).
+FRAME_PARAMETERS: tuple[Param, ...] = (
     Param("world_frame", "enu", "str", "local ENU world frame: expected header.frame_id of "
           "master/odometry and frame of slave/odometry; empty accepts any input frame"),
     Param("master_frame", "master_body", "str", "master body frame: expected child_frame_id "
@@ -48,6 +49,11 @@ INTAKE_PARAMETERS: tuple[Param, ...] = (
     Param("slave_frame", "slave_imu", "str", "slave IMU body frame: expected frame_id of "
           "slave/imu and frame of the bias estimates, slave/odometry child and slave/fix; "
           "empty accepts any input frame"),
+)
+
+#: Node-only parameters of the intake (the alignment node and align-bag declare them).
+INTAKE_PARAMETERS: tuple[Param, ...] = (
+    *FRAME_PARAMETERS,
     Param("master_ned", False, "bool", "master/odometry is NED world and FRD body, master/imu "
           "FRD (converted to ENU / FLU on intake)"),
     Param("slave_frd", False, "bool", "slave/imu is in FRD axes (converted to FLU on intake)"),

@@ -11,6 +11,7 @@ the message defines it), the rest stays zero (unknown).
 """
 from __future__ import annotations
 
+import math
 from typing import Any, Mapping, NamedTuple, Sequence
 
 import numpy as np
@@ -20,7 +21,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Float64
 
-from transfer_alignment.align.types import AlignmentOutput
+from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
+from transfer_alignment.align.types import AlignmentOutput, AlignmentState, NavSolution
 
 from . import convert as C
 from .diagnostics import status_from_output
@@ -85,3 +87,38 @@ class OutputBuilder:
                                 values)
         return OutputMessages(est.misalignment, est.gyro_bias, est.accel_bias, est.xi, st,
                               odom, fix)
+
+
+def _numbers(text: str) -> np.ndarray:
+    """A diagnostics value '[a, b, c]' (or 'a') as floats."""
+    return np.array([float(v) for v in text.strip("[]").split(",") if v.strip()])
+
+
+def alignment_output_from_msgs(msgs: OutputMessages, t_offset_s: float = 0.0) -> AlignmentOutput:
+    """The AlignmentOutput behind one epoch's messages (the inverse of
+    :meth:`OutputBuilder.build`, for evaluating a live run or an output bag): estimates and
+    the slave solution exact, standard deviations and innovation at the status' 6 significant
+    digits; ``t`` is the stamp minus ``t_offset_s``; ``diagnostics`` holds the status
+    key/values as text."""
+    values = {kv.key: kv.value for kv in msgs.status.values}
+
+    def vec(m) -> np.ndarray:
+        return np.array([m.vector.x, m.vector.y, m.vector.z])
+
+    o = msgs.slave_odometry
+    q = o.pose.pose.orientation
+    q_xyzw = (q.x, q.y, q.z, q.w)
+    lin, ang = o.twist.twist.linear, o.twist.twist.angular
+    t = C.stamp_to_s(msgs.misalignment.header.stamp) - t_offset_s
+    fix = msgs.slave_fix
+    nav = NavSolution(t, np.array(q_xyzw), np.array(C.quat_rotate(q_xyzw, (lin.x, lin.y, lin.z))),
+                      math.radians(fix.latitude), math.radians(fix.longitude), fix.altitude,
+                      np.array([ang.x, ang.y, ang.z]))
+    return AlignmentOutput(
+        t=t, state=AlignmentState(msgs.status.message), phi_enu=vec(msgs.misalignment),
+        gyro_bias_flu=vec(msgs.gyro_bias), accel_bias_flu=vec(msgs.accel_bias),
+        phi_std=_numbers(values["misalignment_std_enu_arcmin"]) * ARCMIN,
+        gyro_bias_std_flu=_numbers(values["gyro_bias_std_flu_deg_h"]) * DEG_H,
+        accel_bias_std_flu=_numbers(values["accel_bias_std_flu_mg"]) * MG,
+        xi=float(msgs.xi.data), innovation=_numbers(values["innovation"]), nav=nav,
+        reason=values.get("reason", ""), diagnostics=values)

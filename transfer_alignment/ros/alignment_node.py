@@ -1,0 +1,131 @@
+"""The alignment node: subscribes to the contract's inputs, hands every message to the
+MessageIntake (the same path as the offline bag command: checks, frames, time order, pairing)
+and the Aligner, and publishes every output of the contract for each aligner output.
+
+- Inputs (sensor-data QoS, qos.input_qos): ``slave/imu``, ``master/odometry``, ``master/fix``,
+  ``master/imu``.  The aligner itself waits for the master to cover each slave stamp and
+  interpolates it there (align/sync.py), so the estimates do not depend on arrival order.
+- Outputs (qos.output_qos): ``alignment/misalignment``, ``alignment/gyro_bias``,
+  ``alignment/accel_bias``, ``alignment/xi``, ``slave/odometry``, ``slave/fix`` (outputs.py),
+  ``alignment/status`` at every output and ``/diagnostics`` every ``diagnostics_period_s``
+  (node clock, so ``use_sim_time`` follows ``/clock``).
+- ``alignment/reset`` (std_srvs/Trigger): restart the alignment from the master.
+- Parameters: the aligner's table plus the node's own, declared with descriptions and ranges,
+  validated at start-up; live ones go to ``Aligner.set_params`` (a refusal refuses the change).
+
+    alignment --ros-args --params-file config/alignment.yaml [-p filter:=kf]
+"""
+from __future__ import annotations
+
+import sys
+
+from nav_msgs.msg import Odometry
+from rclpy.node import Node
+from sensor_msgs.msg import Imu, NavSatFix
+from std_srvs.srv import Trigger
+
+from transfer_alignment.align.aligner import Aligner
+from transfer_alignment.align.params import Param
+from transfer_alignment.align.types import AlignmentOutput, AlignmentState
+
+from .diagnostics import DiagnosticsPublisher, status, status_name
+from .intake import (INTAKE_PARAMETERS, MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
+                     MessageIntake)
+from .outputs import OUTPUT_TOPICS, OutputBuilder
+from .parameters import NodeParameters
+from .qos import SENSOR_DEPTH, input_qos, output_qos
+from .runtime import EXECUTOR_PARAMETER, run_node
+
+#: The node's own parameters (beside the aligner's table).
+NODE_PARAMETERS: tuple[Param, ...] = (
+    *INTAKE_PARAMETERS,
+    Param("diagnostics_period_s", 1.0, "float", "period of the /diagnostics array, s (node "
+          "clock)", 0.01, 3600.0),
+    Param("input_queue_depth", SENSOR_DEPTH, "int", "keep-last depth of each input "
+          "subscription: messages a busy node can fall behind before the oldest are dropped "
+          "(raise it for recordings played faster than real time)", 1, 100000),
+    Param("stale_after_s", 3.0, "float", "/diagnostics reports WAITING / STALE when no "
+          "alignment output came for this long, s (node clock); 0 never", 0.0, 3600.0),
+    EXECUTOR_PARAMETER,
+)
+
+
+class AlignmentNode(Node):
+    """The live aligner (module docstring).  ParameterError at construction for a refused
+    start-up parameter."""
+
+    def __init__(self, **kwargs):
+        super().__init__("alignment", **kwargs)
+        self.parameters = NodeParameters(self, extra=NODE_PARAMETERS,
+                                         on_change=self._on_change)
+        v = self.parameters.values
+        self.aligner = Aligner(self.parameters.aligner_values)
+        self.intake = MessageIntake(self.aligner, v)
+        name, hardware_id = status_name(self), v["slave_frame"]
+        self.builder = OutputBuilder(v, name, hardware_id, v["filter"])
+        self.diagnostics = DiagnosticsPublisher(
+            self, name, hardware_id, v["diagnostics_period_s"],
+            stale_after_s=v["stale_after_s"] or None)
+        qos = output_qos()
+        self._output_pubs = [(field, self.create_publisher(kind, topic, qos))
+                            for field, (topic, kind) in OUTPUT_TOPICS.items()
+                            if field != "status"]
+        sensor = input_qos(v["input_queue_depth"])
+        self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
+        self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
+        self.create_subscription(NavSatFix, MASTER_FIX, self._on_master_fix, sensor)
+        self.create_subscription(Imu, MASTER_IMU, self.intake.on_master_imu, sensor)
+        self.create_service(Trigger, "alignment/reset", self._on_reset)
+        #: aligner outputs published so far.
+        self.outputs_published = 0
+
+    # ------------------------------------------------------------------ inputs
+    def _on_slave_imu(self, msg: Imu) -> None:
+        outs = self.intake.on_slave_imu(msg)
+        if outs:
+            self._publish(outs)
+
+    def _on_master_odometry(self, msg: Odometry) -> None:
+        outs = self.intake.on_master_odometry(msg)
+        if outs:
+            self._publish(outs)
+
+    def _on_master_fix(self, msg: NavSatFix) -> None:
+        outs = self.intake.on_master_fix(msg)
+        if outs:
+            self._publish(outs)
+
+    # ------------------------------------------------------------------ outputs
+    def _publish(self, outs: list[AlignmentOutput]) -> None:
+        """Every output topic for each aligner output, the estimates first."""
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        for out in outs:
+            msgs = self.builder.build(out, self.intake.origin, self.intake.values(now_s))
+            for field, pub in self._output_pubs:
+                pub.publish(getattr(msgs, field))
+            self.diagnostics.update(msgs.status)
+            self.outputs_published += 1
+
+    # ------------------------------------------------------------------ control
+    def _on_change(self, changes: dict) -> None:
+        """Live table parameters -> the running aligner (ParameterError refuses them)."""
+        self.aligner.set_params(changes)
+        self.get_logger().info("live change: " + ", ".join(f"{k} = {v}"
+                                                           for k, v in changes.items()))
+
+    def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
+        self.intake.reset()
+        self.diagnostics.update(status(self.diagnostics.name, self.diagnostics.hardware_id,
+                                       AlignmentState.WAITING, {"reason": "reset requested"}))
+        self.get_logger().info("alignment reset")
+        response.success = True
+        response.message = "alignment restarted; it starts again from the master"
+        return response
+
+
+def main(args=None) -> int:
+    return run_node(AlignmentNode, "alignment", args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
