@@ -112,6 +112,34 @@ def test_a_bag_without_the_inputs_lists_its_topics_and_suggests_a_remap(plain, t
                            {"/ins/odom": "/slave/imu"})
 
 
+def test_reading_mcap_chunks_directly_keeps_rosbags_order(plain, tmp_path):
+    """The direct chunk reader against rosbags' reader: the same messages in the same order,
+    also within time bounds, from a bare .mcap file, and from a bag whose chunks overlap in
+    time (written out of order: rosbags' merge is used then)."""
+    bag = plain[0]
+    shuffled = tmp_path / "shuffled"
+    with io.open_bag(bag) as reader, Writer(shuffled, version=9,
+                                            storage_plugin=StoragePlugin.MCAP) as w:
+        types = io.topic_types(reader)
+        conns = {t: w.add_connection(t, types[t], typestore=io.typestore()) for t in types}
+        items = list(io.messages(reader))
+        span = items[-1][1] - items[0][1] + 1
+        items = [(t, log_ns + k * span, raw) for k in range(4) for t, log_ns, raw in items]
+        for i in np.random.default_rng(1).permutation(len(items)):     # > 1 MB: 3+ chunks
+            topic, log_ns, raw = items[i]
+            w.write(conns[topic], log_ns, raw)
+    for path, direct in ((bag, True), (bag / "flight.mcap", True), (shuffled, False)):
+        with io.open_bag(path) as reader:
+            assert (io._mcap_messages(reader, {"/slave/imu"}, None, None) is not None) == direct
+            t0 = reader.start_time
+            for topics, lo, hi in ((None, None, None),
+                                   (["/slave/imu", "/master/fix"], t0 + 10**9, t0 + 3 * 10**9)):
+                conns = [c for c in reader.connections if topics is None or c.topic in topics]
+                ours = list(io.messages(reader, topics, lo, hi))
+                theirs = [(c.topic, t, raw) for c, t, raw in reader.messages(conns, lo, hi)]
+                assert ours == theirs and len(ours) > 100
+
+
 def run_cli(*args, env=None):
     return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True,
                           timeout=120, env=env or dict(os.environ))

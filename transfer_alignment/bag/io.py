@@ -17,6 +17,7 @@ contract's ``slave/imu``) absolute under a namespace, :func:`parse_remaps` reads
 from __future__ import annotations
 
 import shutil
+import struct
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -120,18 +121,80 @@ def messages(reader, topics: Sequence[str] | None = None, start_ns: int | None =
     conns = [c for c in reader.connections if topics is None or c.topic in topics]
     if not conns:
         return
-    it = reader.messages(connections=conns, start=start_ns, stop=stop_ns)
+    it = _mcap_messages(reader, {c.topic for c in conns}, start_ns, stop_ns)
+    if it is None:
+        it = ((c.topic, log_ns, raw) for c, log_ns, raw in
+              reader.messages(connections=conns, start=start_ns, stop=stop_ns))
     n = 0
     while True:
         try:
-            conn, log_ns, raw = next(it)
+            item = next(it)
         except StopIteration:
             return
         except Exception as err:  # noqa: BLE001 - a storage failure mid-bag
             raise BagError(f"{reader.path}: the bag is corrupt after {n} messages "
                            f"({describe(err)})") from None
         n += 1
-        yield conn.topic, log_ns, raw
+        yield item
+
+
+_MCAP_RECORD = struct.Struct("<BQ")     # opcode, length
+_MCAP_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
+_MCAP_CRC = struct.Struct("<I")
+
+
+def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int | None):
+    """The messages of a single-file, chunk-indexed mcap bag straight from its chunks (about 1
+    us per message instead of rosbags' 5), in the same order as rosbags' reader: by log time,
+    ties in file order.  None (use rosbags) for any other layout, or chunks that overlap in
+    time.  Relies on the chunk index rosbags' McapReader keeps (rosbags 0.11)."""
+    from rosbags.rosbag2.storage_mcap import McapReader, decompress
+
+    storage = getattr(reader, "storage", None)
+    files = [storage] if isinstance(storage, McapReader) else getattr(storage, "storages", [])
+    if (len(files) != 1 or not isinstance(files[0], McapReader)
+            or getattr(storage.metadata, "compression_mode", None)):
+        return None
+    mcap = files[0]
+    chunks = sorted(mcap.chunks, key=lambda c: (c.message_start_time, c.chunk_start_offset))
+    if not chunks or any(b.message_start_time < a.message_end_time or (
+            b.message_start_time == a.message_end_time
+            and b.chunk_start_offset < a.chunk_start_offset) for a, b in zip(chunks, chunks[1:])):
+        return None
+    channels = {c.id: c.topic for c in mcap.connections if c.topic in topics}
+    lo = -1 if start_ns is None else start_ns
+    hi = 2 ** 64 if stop_ns is None else stop_ns
+    chunks = [c for c in chunks if c.message_end_time >= lo and c.message_start_time < hi
+              and any(c.channel_count.get(i, 0) for i in channels)]
+
+    def generate():
+        bio = mcap.bio
+        for chunk in chunks:
+            bio.seek(chunk.chunk_start_offset + 9 + 24)
+            (crc,) = _MCAP_CRC.unpack(bio.read(4))
+            bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
+            raw = decompress(bio.read(chunk.compressed_size), chunk.compression,
+                             chunk.uncompressed_size, crc)
+            found = []
+            pos, end = 0, len(raw)
+            while pos < end:
+                op, size = _MCAP_RECORD.unpack_from(raw, pos)
+                body = pos + 9
+                pos = body + size
+                if op == 0x05:
+                    cid, _, log_ns, _ = _MCAP_MESSAGE.unpack_from(raw, body)
+                    if cid in channels and lo <= log_ns < hi:
+                        found.append((channels[cid], log_ns, raw[body + 22:pos]))
+            if pos != end:
+                raise BagError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
+            found.sort(key=_log_time)       # stable: ties keep their order in the file
+            yield from found
+
+    return generate()
+
+
+def _log_time(item: tuple) -> int:
+    return item[1]
 
 
 def offered_qos(reader, topic: str):
