@@ -96,6 +96,38 @@
     # about the master FLU axes, deg).
     # Range [-180, 180] per element. Fixed after start-up.
     mounting_rpy_deg: [0.0, 0.0, 0.0]
+    # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
+    # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
+    # Markov).
+    # One of: paper12 | mount15 | flex21. Fixed after start-up.
+    model: paper12
+    # add a state for the master's time delay beyond master_latency_s, estimated online (1
+    # state).
+    # Fixed after start-up.
+    estimate_delay: false
+    # add states for the error of lever_arm_m, for a roughly known lever arm (3 states).
+    # Fixed after start-up.
+    estimate_lever_arm: false
+    # initial mounting-misalignment standard deviation per axis (mount15, flex21), deg.
+    # Range (0, 30]. Fixed after start-up.
+    init_mounting_std_deg: 1.0
+    # flexure angle standard deviation per slave body axis (FLU x, y, z; flex21), deg.
+    # Range (0, 10] per element. Live: may change while running.
+    flexure_sigma_deg: [0.1, 0.05, 0.02]
+    # flexure bandwidth beta per slave body axis (FLU x, y, z; flex21): theta'' + 2 beta theta'
+    # + beta^2 theta = w, rad/s.
+    # Range (0, 100] per element. Live: may change while running.
+    flexure_beta_rad_s: [1.0, 1.0, 1.0]
+    # initial standard deviation of the master delay beyond master_latency_s (estimate_delay),
+    # ms.
+    # Range (0, 10000]. Fixed after start-up.
+    init_delay_std_ms: 50.0
+    # random walk of the master delay (estimate_delay), ms/sqrt(s); 0: a constant.
+    # Range [0, 1000]. Live: may change while running.
+    delay_random_walk_ms_rt_s: 0.1
+    # initial standard deviation of the lever-arm error per axis (estimate_lever_arm), m.
+    # Range (0, 100]. Fixed after start-up.
+    init_lever_arm_std_m: 1.0
     # master data older than this (slave stamp minus latest master stamp) make the filter coast:
     # state DEGRADED.
     # Range (0, 60]. Live: may change while running.

@@ -175,6 +175,7 @@ def test_read_params_file_follows_rcl_node_patterns(tmp_path):
 
 def test_descriptor_types_follow_the_table_kinds():
     kinds = {"float": ParameterType.PARAMETER_DOUBLE, "str": ParameterType.PARAMETER_STRING,
+             "bool": ParameterType.PARAMETER_BOOL,
              "float[3]": ParameterType.PARAMETER_DOUBLE_ARRAY}
     for p in P.PARAMETERS:
         d = RP.descriptor(p)

@@ -22,6 +22,18 @@ Corrections ("-CP", the paper's three methods):
   the estimates are applied once.
 After ``align_duration_s`` (if > 0) the filter stops and the slave navigates free-inertially;
 the vertical channel is held at the last master height with zero vertical velocity.
+
+Installation states beyond the paper (``model`` mount15 / flex21, ``estimate_delay``,
+``estimate_lever_arm``; layout, F, G, H in model/augmented.py). With ``feedback`` the mounting,
+delay and lever-arm estimates update the nominal values the measurement uses (the mounting
+``C_mount``, the time at which the master is read, the lever arm) and are zeroed, like the
+paper's states; the flexure, a zero-mean process, always stays in the state. With ``open_loop``
+all stay in the state until the end of alignment. ``AlignmentOutput.extra`` reports, as
+(value, std), SI units, FLU axes:
+``mounting_rad_flu`` (rotation vector mu from the configured ``mounting_rpy_deg`` to the
+estimated mounting, slave body axes: ``C_mount = C_configured exp([mu x])``),
+``flexure_rad_flu`` and ``flexure_rate_rad_s_flu`` (slave body axes), ``master_latency_s``
+(configured plus estimated) and ``lever_arm_m`` (estimated, master body axes).
 """
 from __future__ import annotations
 
@@ -33,10 +45,11 @@ import numpy as np
 from scipy.spatial.transform import Rotation
 
 from transfer_alignment.filters import make_filter
+from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
-from transfer_alignment.nav.strapdown import Strapdown
+from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
 from .sync import MasterAt, MasterBuffer
@@ -64,6 +77,25 @@ def _floats(v, n: int) -> tuple[float, ...]:
     return out
 
 
+def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,
+                lever_arm_m: np.ndarray):
+    """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm r
+    (master FLU, m) and master body rate w (FLU, rad/s): v_s = v_m + C_m (w x r),
+    p_s = p_m + C_m r."""
+    r = lever_arm_m
+    if not r.any():
+        return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
+    w = gyro_m_flu
+    w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                      w[0] * r[1] - w[1] * r[0]])
+    v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
+    d_enu = C_m_flu @ r
+    r_m, r_n = earth.radii(m.lat)
+    lat = m.lat + d_enu[1] / (r_m + m.h)
+    lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
+    return v, lat, lon, m.h + d_enu[2]
+
+
 class Aligner:
     """Transfer aligner of one slave IMU against one master INS.
 
@@ -73,10 +105,11 @@ class Aligner:
     """
 
     def __init__(self, params: dict | None = None):
-        self.params = P.validate(params or {})
-        r, pch, y = (np.asarray(self.params["mounting_rpy_deg"]) * DEG).tolist()
-        self._C_mount_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
-        self._lever_arm_m = np.asarray(self.params["lever_arm_m"], dtype=float)
+        self.params = p = P.validate(params or {})
+        self._layout = aug.layout(p["model"], p["estimate_delay"], p["estimate_lever_arm"])
+        r, pch, y = (np.asarray(p["mounting_rpy_deg"]) * DEG).tolist()
+        self._C_mount_configured_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+        self._lever_arm_configured_m = np.asarray(p["lever_arm_m"], dtype=float)
         self.counters: dict[str, int] = {}
         self.last_rejection = ""
         self._master = MasterBuffer(self.params["master_latency_s"],
@@ -187,6 +220,11 @@ class Aligner:
     def _restart(self, reason: str, state: AlignmentState) -> None:
         self._sins: Strapdown | None = None
         self._filter = None
+        # Nominal installation used by the measurement (updated by feedback of the extra states).
+        self._C_mount_flu = self._C_mount_configured_flu
+        self._lever_arm_m = self._lever_arm_configured_m
+        #: master read at slave stamp + this (s): the fed-back delay estimate.
+        self._delay_s = 0.0
         self._state = state
         self._reason = reason
         self._t_prev: float | None = None
@@ -205,7 +243,7 @@ class Aligner:
         outs: list[AlignmentOutput] = []
         timeout = self.params["master_timeout_s"]
         while self._pending:
-            t = self._pending[0].t
+            t = self._pending[0].t + self._delay_s
             latest = self._master.latest_t
             if latest is None:
                 # Nothing to start from: keep a bounded queue of the most recent samples.
@@ -227,11 +265,16 @@ class Aligner:
         phi0 = np.asarray(p["init_attitude_error_deg"]) * DEG
         C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
         gyro_m_flu = self._mounting_flu() @ np.asarray(s.gyro_flu, float)
-        v, lat, lon, h = self._slave_point(m, C_m_flu, gyro_m_flu)
+        v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
-        self._S = self._state_scale(lat, h)
-        self._filter_P0 = np.diag((self._initial_std_si(lat) * self._S) ** 2)
-        self._filter = make_filter(p["filter"], np.zeros(em.N_STATES), self._filter_P0,
+        L = self._layout
+        self._S = aug.scale(L, self._state_scale(lat, h))
+        sigma, beta = self._flexure_rfu()
+        std = aug.initial_std(L, self._initial_std_si(lat), p["init_mounting_std_deg"] * DEG,
+                              sigma, beta, p["init_delay_std_ms"] * 1e-3,
+                              p["init_lever_arm_std_m"])
+        self._filter_P0 = np.diag((std * self._S) ** 2)
+        self._filter = make_filter(p["filter"], np.zeros(L.n), self._filter_P0,
                                    **self._filter_kwargs())
         self._t_prev = s.t
         self._t_start = s.t
@@ -242,24 +285,15 @@ class Aligner:
 
     def _mounting_flu(self) -> np.ndarray:
         """C from slave body to master body (FLU): yaw, pitch, roll of ``mounting_rpy_deg``
-        applied in that order about the master's z, y, x axes."""
+        applied in that order about the master's z, y, x axes, times the fed-back mounting
+        estimate (mount15, flex21)."""
         return self._C_mount_flu
 
-    def _slave_point(self, m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray):
-        """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm
-        r (master FLU): v_s = v_m + C_m (w x r), p_s = p_m + C_m r."""
-        r = self._lever_arm_m
-        if not r.any():
-            return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
-        w = gyro_m_flu
-        w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
-                          w[0] * r[1] - w[1] * r[0]])
-        v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
-        d_enu = C_m_flu @ r
-        r_m, r_n = earth.radii(m.lat)
-        lat = m.lat + d_enu[1] / (r_m + m.h)
-        lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
-        return v, lat, lon, m.h + d_enu[2]
+    def _flexure_rfu(self) -> tuple[np.ndarray, np.ndarray]:
+        """Flexure sigma (rad) and beta (rad/s) per slave body axis, RFU."""
+        p = self.params
+        return (np.abs(att.flu_to_rfu(np.asarray(p["flexure_sigma_deg"]) * DEG)),
+                np.abs(att.flu_to_rfu(p["flexure_beta_rad_s"])))
 
     @staticmethod
     def _state_scale(lat: float, h: float) -> np.ndarray:
@@ -320,7 +354,7 @@ class Aligner:
         mode = self.params["hinf_weighting"]
         if mode == "identity":
             return 1.0 / self._S
-        w = np.ones(em.N_STATES) if mode == "engineering" else 1.0 / np.sqrt(
+        w = np.ones(self._layout.n) if mode == "engineering" else 1.0 / np.sqrt(
             np.diag(self._filter_P0))
         w[:2] = 0.0
         return w
@@ -345,7 +379,7 @@ class Aligner:
 
     def _process(self, s: ImuSample) -> list[AlignmentOutput]:
         if self._sins is None:
-            m = self._master.at(s.t)
+            m = self._master.at(s.t + self._delay_s)
             if m is None:
                 self._count("slave_imu_dropped_waiting")
                 return []
@@ -380,20 +414,25 @@ class Aligner:
         C = sins.C_b_n
         if self._state != AlignmentState.FREE_INERTIAL:
             n = max(self._accel_n, 1)
-            f_enu = C @ (np.asarray(self._accel_sum_rfu) / n)
-            F = em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C)
-            G = em.noise_input_matrix(C)
-            Phi, Qd = em.discretise(F, G, self._Qc(), T)
+            accel_rfu = np.asarray(self._accel_sum_rfu) / n
+            f_enu = C @ accel_rfu
+            L = self._layout
+            sigma, beta = self._flexure_rfu()
+            F = aug.system_matrix(L, em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C),
+                                  beta)
+            G, Qc = aug.noise(L, em.noise_input_matrix(C), self._Qc(), sigma, beta,
+                              self.params["delay_random_walk_ms_rt_s"] * 1e-3)
+            Phi, Qd = aug.discretise(L, F, G, Qc, T)
             S = self._S
             self._filter.predict(Phi * (S[:, None] / S[None, :]), Qd * (S[:, None] * S[None, :]))
-            m = self._master.at(t)
+            m = self._master.at(t + self._delay_s)
             if m is None:
-                age = t - (self._master.latest_t or -math.inf)
+                age = t + self._delay_s - (self._master.latest_t or -math.inf)
                 self._state = AlignmentState.DEGRADED
                 self._reason = f"master data stale ({age:.2f} s old)"
                 self._count("epochs_coasted")
             else:
-                self._update(t, m)
+                self._update(t, m, accel_rfu)
             if (self.params["align_duration_s"] > 0.0
                     and t - self._t_start >= self.params["align_duration_s"]):
                 self._enter_free_inertial()
@@ -401,17 +440,28 @@ class Aligner:
         self._accel_n = 0
         return self._output(t)
 
-    def _update(self, t: float, m: MasterAt) -> None:
+    def _update(self, t: float, m: MasterAt, accel_rfu: np.ndarray) -> None:
+        """Measurement update at slave stamp ``t`` with the master ``m`` read for it and the
+        slave's mean specific force over the epoch ``accel_rfu`` (m/s^2, RFU)."""
         sins = self._sins
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
         gyro_m_flu = (self._master_gyro_flu if self._master_gyro_flu is not None
                       else self._mounting_flu() @ gyro_s_flu)
-        v_ref, lat_ref, _, h_ref = self._slave_point(m, C_m_flu, gyro_m_flu)
+        v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())
         # The states describe the strapdown as it runs (corrected by feedback or not).
         z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                               self.params["attitude_measurement"])
+        L = self._layout
+        if L.extra:
+            v_dot = omega = None
+            if L.delay is not None:
+                v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h,
+                                  self._last_gyro_rfu, accel_rfu)[1]
+                omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
+            H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
+                                       att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         diag = self._filter.update(z, H / self._S[None, :], self._R())
         self._last_diag = diag
         self._xi = diag.xi
@@ -449,7 +499,15 @@ class Aligner:
             self._accel_comp_rfu[i] += float(x[7 + i])
         for i in range(3):
             self._gyro_comp_rfu[i] += float(x[9 + i])
-        self._filter.x = np.zeros(em.N_STATES)
+        L = self._layout
+        if L.mounting is not None:
+            self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
+                att.rfu_to_flu(x[L.mounting]))
+        if L.delay is not None:
+            self._delay_s += float(x[L.delay.start])
+        if L.lever_arm is not None:
+            self._lever_arm_m = self._lever_arm_m + att.rfu_to_flu(x[L.lever_arm])
+        self._filter.x = np.where(L.fed_back, 0.0, self._filter.x)
 
     def _enter_free_inertial(self) -> None:
         if self.params["correction"] == "open_loop":
@@ -479,7 +537,8 @@ class Aligner:
 
     def _output(self, t: float) -> AlignmentOutput:
         sins = self._sins
-        x = self._x_si() if self._state != AlignmentState.FREE_INERTIAL else np.zeros(em.N_STATES)
+        x = (self._x_si() if self._state != AlignmentState.FREE_INERTIAL
+             else np.zeros(self._layout.n))
         sd = self._std_si()
         C_s, v_s = self._corrected_open_loop(sins.C_b_n, sins.v_enu)
         lat, lon = sins.lat, sins.lon
@@ -499,4 +558,29 @@ class Aligner:
             phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
             accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
             xi=self._xi, innovation=self._innovation, nav=nav, reason=self._reason,
-            diagnostics=diag)
+            diagnostics=diag, extra=self._extra(x, sd))
+
+    def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
+        """The extra states' estimates (SI, FLU) with their stds (module docstring)."""
+        L = self._layout
+        out = {}
+
+        def flu(block):
+            return att.rfu_to_flu(x[block]), np.abs(att.rfu_to_flu(sd[block]))
+
+        if L.mounting is not None:
+            mu, mu_sd = flu(L.mounting)
+            C = self._C_mount_flu @ att.dcm_from_rotvec(mu)
+            out["mounting_rad_flu"] = (att.rotvec_from_dcm(self._C_mount_configured_flu.T @ C),
+                                       mu_sd)
+        if L.flexure_angle is not None:
+            out["flexure_rad_flu"] = flu(L.flexure_angle)
+            out["flexure_rate_rad_s_flu"] = flu(L.flexure_rate)
+        if L.delay is not None:
+            i = L.delay.start
+            out["master_latency_s"] = (self.params["master_latency_s"] + self._delay_s
+                                       + float(x[i]), float(sd[i]))
+        if L.lever_arm is not None:
+            dr, dr_sd = flu(L.lever_arm)
+            out["lever_arm_m"] = (self._lever_arm_m + dr, dr_sd)
+        return out

@@ -155,6 +155,28 @@ PARAMETERS: tuple[Param, ...] = (
     Param("mounting_rpy_deg", [0.0, 0.0, 0.0], "float[3]", "known nominal rotation of the slave "
           "body relative to the master body (roll, pitch, yaw about the master FLU axes, deg)",
           -180.0, 180.0),
+    # --- installation states beyond the paper (model/augmented.py) -------------------------
+    Param("model", "paper12", "str", "error model: the paper's 12 states; mount15 adds 3 "
+          "mounting-misalignment angles (slave body axes); flex21 adds those and a wing-flexure "
+          "angle and rate per axis (second-order Markov)",
+          choices=("paper12", "mount15", "flex21")),
+    Param("estimate_delay", False, "bool", "add a state for the master's time delay beyond "
+          "master_latency_s, estimated online (1 state)"),
+    Param("estimate_lever_arm", False, "bool", "add states for the error of lever_arm_m, for a "
+          "roughly known lever arm (3 states)"),
+    Param("init_mounting_std_deg", 1.0, "float", "initial mounting-misalignment standard "
+          "deviation per axis (mount15, flex21), deg", 0.0, 30.0, open_low=True),
+    Param("flexure_sigma_deg", [0.1, 0.05, 0.02], "float[3]", "flexure angle standard deviation "
+          "per slave body axis (FLU x, y, z; flex21), deg", 0.0, 10.0, live=True, open_low=True),
+    Param("flexure_beta_rad_s", [1.0, 1.0, 1.0], "float[3]", "flexure bandwidth beta per slave "
+          "body axis (FLU x, y, z; flex21): theta'' + 2 beta theta' + beta^2 theta = w, rad/s",
+          0.0, 100.0, live=True, open_low=True),
+    Param("init_delay_std_ms", 50.0, "float", "initial standard deviation of the master delay "
+          "beyond master_latency_s (estimate_delay), ms", 0.0, 1e4, open_low=True),
+    Param("delay_random_walk_ms_rt_s", 0.1, "float", "random walk of the master delay "
+          "(estimate_delay), ms/sqrt(s); 0: a constant", 0.0, 1e3, live=True),
+    Param("init_lever_arm_std_m", 1.0, "float", "initial standard deviation of the lever-arm "
+          "error per axis (estimate_lever_arm), m", 0.0, 100.0, open_low=True),
     # --- time and input handling ----------------------------------------------------------
     Param("master_timeout_s", 0.5, "float", "master data older than this (slave stamp minus "
           "latest master stamp) make the filter coast: state DEGRADED", 0.0, 60.0,

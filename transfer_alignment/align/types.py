@@ -81,3 +81,7 @@ class AlignmentOutput:
     reason: str = ""
     #: counters and last values for the diagnostics (str -> number or str).
     diagnostics: dict = field(default_factory=dict)
+    #: estimates of the installation states beyond the paper's 12 (``model``,
+    #: ``estimate_delay``, ``estimate_lever_arm``): name -> (value, std), SI units, FLU axes;
+    #: empty for the paper's model. See ``Aligner`` for the names.
+    extra: dict = field(default_factory=dict)

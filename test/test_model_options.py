@@ -1,0 +1,427 @@
+"""The model options beyond the paper's 12 states (model/augmented.py): every new H column is the
+finite-difference derivative of the measured residual against the simulator's true motion,
+the flexure's discretisation is the exact second-order Gauss-Markov process, and on simulated
+flights with the effect switched on (exact master, so the effect stands alone) each option
+estimates what the simulator did where the paper's model is biased."""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from transfer_alignment.align.aligner import Aligner, slave_point
+from transfer_alignment.align.sync import MasterAt
+from transfer_alignment.eval import metrics, run
+from transfer_alignment.model import augmented as aug
+from transfer_alignment.model import error_model as em
+from transfer_alignment.nav import attitude as att
+from transfer_alignment.nav import earth
+from transfer_alignment.nav.strapdown import nav_rates
+from transfer_alignment.sim import environment as env
+from transfer_alignment.sim import load_scenario, simulate
+from transfer_alignment.sim import trajectory as traj
+
+DEG = math.pi / 180
+ARCMIN = DEG / 60
+DEG_H = DEG / 3600
+MG = 9.80665e-3
+LAT0, LON0, H0 = math.radians(32.0), math.radians(119.0), 3000.0
+MOUNT_RPY_DEG = [0.1, -0.2, 0.5]
+
+
+# ---------------------------------------------------------------- true motion for the Jacobians
+
+def _C_mount_flu(rpy_deg):
+    r, p, y = np.radians(rpy_deg)
+    return att.dcm_from_rotvec([0.0, 0.0, y]) @ att.dcm_from_rotvec([0.0, p, 0.0]) \
+        @ att.dcm_from_rotvec([r, 0.0, 0.0])
+
+
+def _rfu_matrix(C_flu):
+    return att.P_RFU_FLU @ C_flu @ att.P_FLU_RFU
+
+
+@pytest.fixture(scope="module")
+def motion():
+    """A level leg then a roll-in to a 25 deg banked turn with a speed change and a pitch
+    swing, the slave 6 m from the master and mounted at MOUNT_RPY_DEG."""
+    plan = traj.plan_from_segments(
+        [{"duration_s": 20.0, "speed_m_s": 60.0, "bank_deg": 0.0, "transition_s": 1.0},
+         {"duration_s": 30.0, "speed_m_s": 70.0, "bank_deg": 25.0, "transition_s": 6.0}],
+        0.7, (0.03, [0.02], [0.5], [0.3]), LAT0, LON0, H0)
+    return traj.TrueMotion(plan, 0.0, 50.0, att.flu_to_rfu([1.5, -6.0, 0.3]),
+                           env.SlaveMount(_rfu_matrix(_C_mount_flu(MOUNT_RPY_DEG))))
+
+
+def _master(motion, t):
+    """The master at ``t`` as the aligner sees it: MasterAt, C (FLU -> ENU), rate (FLU)."""
+    k = motion.master(np.array([t]))
+    C_flu = att.dcm_flu_from_rfu(k.C_b_n[0])
+    m = MasterAt(t, att.quat_from_dcm(C_flu), k.v_enu[0], float(k.lat[0]), float(k.lon[0]),
+                 float(k.h[0]))
+    return m, C_flu, att.rfu_to_flu(k.w_ib_b[0])
+
+
+def _reference(motion, t, C_mount_flu, lever_arm_flu):
+    """The aligner's reference for the slave at master time ``t``: C_ref (RFU -> ENU), v_ref."""
+    m, C_flu, w_flu = _master(motion, t)
+    v_ref = slave_point(m, C_flu, w_flu, np.asarray(lever_arm_flu, float))[0]
+    return att.dcm_rfu_from_flu(C_flu @ C_mount_flu), v_ref
+
+
+def _slave(motion, t):
+    k = motion.slave(np.array([t]))
+    return k.C_b_n[0], k.v_enu[0], k
+
+
+def _central(f, n, step):
+    """Central differences (m, n) of the vector function f at 0 with step ``step``."""
+    cols = []
+    for j in range(n):
+        e = np.zeros(n)
+        e[j] = step
+        cols.append((f(e) - f(-e)) / (2.0 * step))
+    return np.array(cols).T
+
+
+def _model_H(motion, t, lay, attitude, C_mount_flu, lever_arm_flu):
+    C_ref, v_ref = _reference(motion, t, C_mount_flu, lever_arm_flu)
+    C_s, v_s, k = _slave(motion, t)
+    _, H12 = em.measurement(C_s, v_s, C_ref, v_ref, attitude)
+    m, C_m_flu, w_m_flu = _master(motion, t)
+    v_dot = nav_rates(C_s, v_s, float(k.lat[0]), float(k.h[0]), k.w_ib_b[0], k.f_b[0])[1]
+    omega = aug.nav_rate_of_body(C_m_flu, w_m_flu, m.lat, m.h, m.v_enu)
+    return aug.measurement_matrix(lay, H12, C_ref, att.dcm_rfu_from_flu(C_m_flu),
+                                  att.flu_to_rfu(w_m_flu), v_dot, omega)
+
+
+def _rel_err(A, B):
+    return np.linalg.norm(A - B) / np.linalg.norm(B)
+
+
+T_TURN = 23.0   # rolling into the turn: roll rate, yaw acceleration and speed change at once
+
+
+# ---------------------------------------------------------------- Jacobians
+
+def test_layouts_put_the_paper_states_first_and_name_every_extra_state():
+    assert aug.layout().n == 12 and aug.layout().names == em.STATE_NAMES
+    assert aug.layout("mount15").n == 15 and aug.layout("flex21").n == 21
+    full = aug.layout("flex21", estimate_delay=True, estimate_lever_arm=True)
+    assert full.n == 25 and full.names[:12] == em.STATE_NAMES
+    assert full.names[12:] == ("muX", "muY", "muZ", "thetaX", "thetaY", "thetaZ", "dthetaX",
+                               "dthetaY", "dthetaZ", "tau", "drX", "drY", "drZ")
+    assert full.units[12:] == ("arcmin",) * 6 + ("arcmin/s",) * 3 + ("ms",) + ("m",) * 3
+    assert list(full.fed_back) == [True] * 15 + [False] * 6 + [True] * 4
+    with pytest.raises(ValueError, match="model"):
+        aug.layout("psins36")
+
+
+@pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
+@pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
+def test_mounting_and_flexure_columns_are_the_derivative_of_the_attitude_residual(
+        motion, attitude, t):
+    """The simulator's slave is the master times C_mount exp([theta x]): perturb its mounting
+    (C_mount exp([mu x])) or its flexure, keep the aligner's nominal reference, difference the
+    measured residual."""
+    lay = aug.layout("flex21")
+    C_mount = _C_mount_flu(MOUNT_RPY_DEG)
+    C_ref, _ = _reference(motion, t, C_mount, [1.5, -6.0, 0.3])
+    H = _model_H(motion, t, lay, attitude, C_mount, [1.5, -6.0, 0.3])
+    nominal = motion.relative
+
+    def z_mount(mu_rfu):
+        motion.relative = env.SlaveMount(nominal.C_mount @ att.dcm_from_rotvec(mu_rfu))
+        return em.attitude_residual(_slave(motion, t)[0], C_ref, attitude)
+
+    def z_flex(theta_rfu):
+        motion.relative = env.SlaveMount(nominal.C_mount, flexure=lambda tt: (
+            np.tile(theta_rfu, (len(tt), 1)), np.zeros((len(tt), 3))))
+        return em.attitude_residual(_slave(motion, t)[0], C_ref, attitude)
+
+    try:
+        J_mount = _central(z_mount, 3, 1e-6)
+        J_flex = _central(z_flex, 3, 1e-6)
+    finally:
+        motion.relative = nominal
+    assert _rel_err(H[2:5, lay.mounting], J_mount) < 1e-6
+    assert _rel_err(H[2:5, lay.flexure_angle], J_flex) < 1e-6
+    # Neither moves the slave: no velocity columns; the flexure rate is not measured.
+    assert np.all(H[0:2, 12:] == 0.0) and np.all(H[:, lay.flexure_rate] == 0.0)
+
+
+@pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
+@pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
+def test_delay_column_is_the_rate_of_the_reference(motion, attitude, t):
+    """A master tau older than assumed: the aligner compares the slave at t with the reference
+    at t - tau. The column, built from the slave's own navigation rates and the master's body
+    rate, is the derivative of that residual along the simulated flight."""
+    lay = aug.layout("paper12", estimate_delay=True)
+    C_mount, r = _C_mount_flu(MOUNT_RPY_DEG), [1.5, -6.0, 0.3]
+    C_s, v_s, _ = _slave(motion, t)
+
+    def z(tau):
+        C_ref, v_ref = _reference(motion, t - tau[0], C_mount, r)
+        return em.measurement(C_s, v_s, C_ref, v_ref, attitude)[0]
+
+    J = _central(z, 1, 1e-3)[:, 0]
+    H = _model_H(motion, t, lay, attitude, C_mount, r)[:, lay.delay.start]
+    # The reference's lever-arm term uses the master's inertial rate, the true slave point its
+    # rate over the Earth: their accelerations differ by d/dt C (w_ie x r), at most
+    # 2 |w_nb| w_ie |r| (w_nb the body's rate over the nav frame).
+    m, C_m_flu, w_m_flu = _master(motion, t)
+    w_nb = np.linalg.norm(aug.nav_rate_of_body(C_m_flu, w_m_flu, m.lat, m.h, m.v_enu))
+    tol = 2.0 * w_nb * earth.OMEGA_IE * np.linalg.norm(r)
+    assert np.abs(H[0:2] - J[0:2]).max() < tol
+    assert _rel_err(H[2:5], J[2:5]) < 1e-4
+    if t == T_TURN:
+        assert np.linalg.norm(J[0:2]) > 1.0 and np.linalg.norm(J[2:5]) > 0.05   # observable
+
+
+@pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
+def test_lever_arm_columns_are_the_derivative_of_the_velocity_residual(motion, t):
+    """Exactly the derivative of the aligner's own reference (v_m + C_m (w x r)); and within
+    the Earth rate (which the reference's inertial w adds to the true w_eb) of the simulator's
+    slave velocity for a perturbed true lever arm."""
+    lay = aug.layout("paper12", estimate_lever_arm=True)
+    C_mount, r = _C_mount_flu(MOUNT_RPY_DEG), np.array([1.5, -6.0, 0.3])
+    C_ref, v_ref = _reference(motion, t, C_mount, r)
+    C_s, _, _ = _slave(motion, t)
+    H = _model_H(motion, t, lay, "euler", C_mount, r)[:, lay.lever_arm]
+    m, C_flu, w_flu = _master(motion, t)
+
+    def z_model(dr_rfu):
+        v_true = slave_point(m, C_flu, w_flu, r + att.rfu_to_flu(dr_rfu))[0]
+        return em.measurement(C_s, v_true, C_ref, v_ref)[0]
+
+    nominal = motion.lever_arm_rfu.copy()
+
+    def z_sim(dr_rfu):
+        motion.lever_arm_rfu = nominal + dr_rfu
+        return em.measurement(C_s, _slave(motion, t)[1], C_ref, v_ref)[0]
+
+    try:
+        J_sim = _central(z_sim, 3, 1e-2)
+    finally:
+        motion.lever_arm_rfu = nominal
+    J_model = _central(z_model, 3, 1e-2)
+    np.testing.assert_allclose(H, J_model, rtol=0, atol=1e-12)
+    assert np.abs(H[0:2] - J_sim[0:2]).max() < 2.0 * earth.OMEGA_IE
+    assert np.all(H[2:5] == 0.0) and np.all(J_sim[2:5] == 0.0)
+
+
+def _augmented_step(lay, T, sigma, beta, delay_rw):
+    truth = (att.dcm_from_euler(0.1, -0.2, 1.0), np.array([50.0, -20.0, 0.0]), LAT0, H0)
+    C, v, lat, h = truth
+    f_enu = np.array([0.3, -1.0, 9.8])
+    F = aug.system_matrix(lay, em.system_matrix(lat, h, v, f_enu, C), beta)
+    Qc12 = np.diag([1e-8] * 3 + [1e-12] * 3)
+    G, Qc = aug.noise(lay, em.noise_input_matrix(C), Qc12, sigma, beta, delay_rw)
+    Phi, Qd = aug.discretise(lay, F, G, Qc, T)
+    Phi12, Qd12 = em.discretise(F[:12, :12], em.noise_input_matrix(C), Qc12, T)
+    return Phi, Qd, Phi12, Qd12
+
+
+@pytest.mark.parametrize("T", [0.1, 0.5])
+def test_flexure_discretisation_is_the_exact_second_order_markov_process(T):
+    """Per axis, Phi is the simulator's closed-form transition of theta'' + 2 beta theta' +
+    beta^2 theta = w, and Qd keeps the stationary covariance diag(sigma^2, beta^2 sigma^2)
+    (P = Phi P Phi^T + Qd); the paper's 12 are discretised as before and nothing couples."""
+    sigma, beta = np.radians([0.1, 0.05, 0.02]), np.array([1.0, 2.5, 8.0])
+    lay = aug.layout("flex21", estimate_delay=True, estimate_lever_arm=True)
+    Phi, Qd, Phi12, Qd12 = _augmented_step(lay, T, sigma, beta, 2e-4)
+    np.testing.assert_array_equal(Phi[:12, :12], Phi12)
+    np.testing.assert_array_equal(Qd[:12, :12], Qd12)
+    assert np.all(Phi[:12, 12:] == 0) and np.all(Phi[12:, :12] == 0)
+    assert np.all(Qd[:12, 12:] == 0) and np.all(Qd[12:, :12] == 0)
+    a, r = lay.flexure_angle, lay.flexure_rate
+    for i in range(3):
+        idx = [a.start + i, r.start + i]
+        Phi_i = Phi[np.ix_(idx, idx)]
+        np.testing.assert_allclose(Phi_i, env.Flexure.transition(beta[i], T), rtol=1e-12,
+                                   atol=1e-15)
+        P_inf = np.diag([sigma[i] ** 2, (beta[i] * sigma[i]) ** 2])
+        np.testing.assert_allclose(Qd[np.ix_(idx, idx)], P_inf - Phi_i @ P_inf @ Phi_i.T,
+                                   rtol=1e-9, atol=1e-12 * P_inf.max())
+    # Mounting and lever arm are constants; the delay is a random walk of 2e-4 s/sqrt(s).
+    for s in (lay.mounting, lay.lever_arm):
+        np.testing.assert_array_equal(Phi[s, s], np.eye(3))
+        assert np.all(Qd[s, s] == 0)
+    d = lay.delay.start
+    assert Phi[d, d] == 1.0 and Qd[d, d] == pytest.approx(4e-8 * T, rel=1e-12)
+
+
+def test_paper_model_discretisation_is_unchanged():
+    Phi, Qd, Phi12, Qd12 = _augmented_step(aug.layout(), 0.1, np.zeros(3), np.ones(3), 0.0)
+    np.testing.assert_array_equal(Phi, Phi12)
+    np.testing.assert_array_equal(Qd, Qd12)
+
+
+# ---------------------------------------------------------------- simulated flights
+
+_QUIET = {"gyro_markov_sigma_deg_h": 0.0, "gyro_scale_ppm": 0.0, "accel_scale_ppm": 0.0}
+
+
+def _flight(complex_effects=None):
+    """The short flight with the exact master; ``complex_effects``: the complex environment
+    with only these effects (others off)."""
+    sc = load_scenario("short")
+    sc["master_nav"] = "truth"
+    if complex_effects:
+        cx = sc["complex"]
+        cx["enabled"] = True
+        cx["master"].update(_QUIET)
+        cx["slave"].update(_QUIET)
+        cx["vibration"]["rate_per_s"] = 0.0
+        cx["flexure"]["sigma_deg"] = [0.0, 0.0, 0.0]
+        cx["master_latency_s"] = 0.0
+        for key, value in complex_effects.items():
+            cx[key] = {**cx[key], **value} if isinstance(value, dict) else value
+    return simulate(sc, group=1)
+
+
+def _align(flight, **params):
+    """Outputs, errors and the index of the end of alignment; the installation known exactly
+    unless ``params`` say otherwise."""
+    p = {**run.installation_params(flight.truth), **params}
+    outputs = run.align_flight(flight, run.load_params(None, p))
+    errors = metrics.run_errors(outputs, flight.truth)
+    return outputs, errors, errors.at(flight.slave.t[0] + flight.truth.align_duration_s)
+
+
+@pytest.fixture(scope="module")
+def rigid_flight():
+    return _flight()
+
+
+def _max(a, unit):
+    return float(np.abs(a).max() / unit)
+
+
+def test_mount15_estimates_an_unknown_mounting_where_the_paper_model_is_biased(rigid_flight):
+    """The simulator mounts the slave at (0.1, -0.2, 0.5) deg; the aligner is told 0. The
+    paper's model reads the mounting as misalignment and drift; mount15 separates them (the
+    mounting is body-fixed, the misalignment nav-fixed and seen by velocity matching)."""
+    flight = rigid_flight
+    mu_true = att.rotvec_from_dcm(flight.truth.C_mount_flu)   # from the configured identity
+    _, paper, k = _align(flight, mounting_rpy_deg=[0.0, 0.0, 0.0])
+    out, mount, _ = _align(flight, mounting_rpy_deg=[0.0, 0.0, 0.0], model="mount15")
+    assert _max(paper.attitude_enu[k], ARCMIN) > 10.0
+    assert _max(paper.gyro_bias_flu[k], DEG_H) > 2.0
+    mu, mu_sd = out[k].extra["mounting_rad_flu"]
+    assert _max(mu - mu_true, ARCMIN) < 0.1 and np.all(np.abs(mu - mu_true) < 3 * mu_sd)
+    assert _max(mount.attitude_enu[k], ARCMIN) < 0.1
+    assert _max(mount.gyro_bias_flu[k], DEG_H) < 0.2
+    assert _max(mount.accel_bias_flu[k, :2], MG) < 0.02
+    # The mounting is fed back: the estimate holds through free-inertial navigation.
+    np.testing.assert_array_equal(out[-1].extra["mounting_rad_flu"][0], mu)
+
+
+def test_mount15_open_loop_reaches_the_feedback_estimate(rigid_flight):
+    out, e, k = _align(rigid_flight, mounting_rpy_deg=[0.0, 0.0, 0.0], model="mount15",
+                       correction="open_loop")
+    mu_true = att.rotvec_from_dcm(rigid_flight.truth.C_mount_flu)
+    assert _max(out[k].extra["mounting_rad_flu"][0] - mu_true, ARCMIN) < 0.2
+    assert _max(e.attitude_enu[k], ARCMIN) < 0.2
+
+
+def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error():
+    """Flexure (0.1, 0.05, 0.02 deg, 1 rad/s) on, nothing else. Over the last 40 s of
+    alignment the estimated slave-to-master rotation (mounting + flexure) follows the true
+    flexure to 0.5 arcmin RMS, and the slave attitude error drops from the paper model's
+    (which follows the flexure into phi) to a fifth. The split between the mounting and the
+    flexure's slow part is hardly observable in 60 s: its error stays within the filter's std."""
+    flight = _flight({"flexure": {"sigma_deg": [0.1, 0.05, 0.02]}})
+    _, paper, k = _align(flight)
+    out, flex, _ = _align(flight, model="flex21")
+    t = np.array([o.t for o in out])
+    window = (t - t[0] > 20.0) & (t <= out[k].t)
+    truth = flight.truth.flexure_flu[np.searchsorted(flight.truth.t, t - 1e-9)]
+    theta = np.array([o.extra["flexure_rad_flu"][0] for o in out])
+    theta_sd = np.array([o.extra["flexure_rad_flu"][1] for o in out])
+    mu = np.array([o.extra["mounting_rad_flu"][0] for o in out])
+
+    def rms(a):
+        return np.sqrt(np.mean(a[window] ** 2, axis=0)) / ARCMIN
+
+    assert rms(truth)[0] > 3.0                                  # the effect is there
+    assert np.all(rms(mu + theta - truth) < 0.5)
+    # The flexure alone carries the mounting's share of its slow part (2 arcmin here, 0.5 on
+    # the paper's 234 s): still below the attitude error of the paper's model.
+    assert rms(theta - truth).max() < min(2.0, rms(paper.attitude_enu).max())
+    assert np.all(rms(flex.attitude_enu) < 0.5)
+    assert rms(flex.attitude_enu).max() < 0.2 * rms(paper.attitude_enu).max()
+    assert np.mean(np.abs(theta - truth)[window] < 3 * theta_sd[window]) > 0.95
+    assert _max(flex.gyro_bias_flu[k], DEG_H) < 0.6 * _max(paper.gyro_bias_flu[k], DEG_H)
+
+
+def test_delay_state_finds_an_unknown_master_latency():
+    """The master's data are 50 ms older than their stamps; the aligner is told 0. Velocity
+    and attitude matching in the turns see acceleration x delay and rate x delay."""
+    flight = _flight({"master_latency_s": 0.05})
+    _, paper, k = _align(flight, master_latency_s=0.0)
+    out, delay, _ = _align(flight, master_latency_s=0.0, estimate_delay=True)
+    latency, latency_sd = out[k].extra["master_latency_s"]
+    assert abs(latency - 0.05) < 0.002 and abs(latency - 0.05) < 3 * latency_sd
+    assert _max(paper.attitude_enu[k], ARCMIN) > 2.0
+    assert _max(delay.attitude_enu[k], ARCMIN) < 0.1
+    assert _max(delay.gyro_bias_flu[k], DEG_H) < 0.2
+    assert _max(delay.accel_bias_flu[k, :2], MG) < 0.02
+
+
+def test_lever_arm_states_correct_a_roughly_known_lever_arm(rigid_flight):
+    """The lever arm is given (0.7, -0.8, 0.5) m wrong: the paper's model takes the omega x dr
+    velocity for accelerometer bias; the lever-arm states find the arm to 2 cm."""
+    flight = rigid_flight
+    wrong = (np.asarray(flight.truth.lever_arm_m) + [0.7, -0.8, 0.5]).tolist()
+    _, paper, k = _align(flight, lever_arm_m=wrong)
+    out, arm, _ = _align(flight, lever_arm_m=wrong, estimate_lever_arm=True)
+    r, r_sd = out[k].extra["lever_arm_m"]
+    err = r - flight.truth.lever_arm_m
+    assert np.abs(err).max() < 0.02 and np.all(np.abs(err) < 3 * r_sd)
+    assert _max(paper.accel_bias_flu[k, :2], MG) > 0.1
+    assert _max(arm.accel_bias_flu[k, :2], MG) < 0.02
+    assert _max(arm.gyro_bias_flu[k], DEG_H) < 0.2
+
+
+def test_all_options_together_on_a_flight_with_every_installation_effect():
+    """flex21 + delay + lever arm against mounting, flexure, 30 ms latency and a lever arm
+    wrong by (0.5, 0.5, -0.3) m at once, none of them known to the aligner."""
+    flight = _flight({"flexure": {"sigma_deg": [0.05, 0.03, 0.01]}, "master_latency_s": 0.03})
+    wrong = (np.asarray(flight.truth.lever_arm_m) + [0.5, 0.5, -0.3]).tolist()
+    unknown = {"mounting_rpy_deg": [0.0, 0.0, 0.0], "lever_arm_m": wrong,
+               "master_latency_s": 0.0}
+    _, paper, k = _align(flight, **unknown)
+    out, e, _ = _align(flight, model="flex21", estimate_delay=True, estimate_lever_arm=True,
+                       **unknown)
+    x = out[k].extra
+    assert abs(x["master_latency_s"][0] - 0.03) < 0.003
+    assert np.abs(x["lever_arm_m"][0] - flight.truth.lever_arm_m).max() < 0.05
+    assert _max(paper.attitude_enu[k], ARCMIN) > 10.0
+    assert _max(e.attitude_enu[k], ARCMIN) < 0.5
+    # Tilt and accelerometer bias share the flexure's unobservable slow part: 0.1 mg ~ 0.3'.
+    assert _max(e.accel_bias_flu[k, :2], MG) < 0.1 < _max(paper.accel_bias_flu[k, :2], MG)
+    assert _max(e.gyro_bias_flu[k], DEG_H) < 1.0
+
+
+def test_delay_estimate_does_not_depend_on_how_the_streams_interleave(rigid_flight):
+    """The fed-back delay moves the time at which the master is read; the slave samples still
+    wait for the master data that time needs, so arrival order changes nothing."""
+    events = list(run.flight_events(rigid_flight))[: 200 * 20 * 3]
+    p = run.load_params(None, {**run.installation_params(rigid_flight.truth),
+                               "estimate_delay": True, "master_latency_s": 0.0})
+    late, masters = [], []
+    for kind, s in events:       # every master message arrives 0.1 s late
+        if kind == "slave_imu":
+            while masters and masters[0][1].t <= s.t - 0.1:
+                late.append(masters.pop(0))
+            late.append((kind, s))
+        else:
+            masters.append((kind, s))
+    late += masters
+    a, b = Aligner(p).run(events), Aligner(p).run(late)
+    assert len(a) == len(b) > 100
+    for x, y in zip(a, b):
+        assert x.t == y.t and x.extra["master_latency_s"] == y.extra["master_latency_s"]
+        np.testing.assert_array_equal(x.phi_enu, y.phi_enu)
