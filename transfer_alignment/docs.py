@@ -25,7 +25,8 @@ def parameters_markdown() -> str:
     """The aligner parameters as a markdown table: name, default, range, live, meaning."""
     rows = ["| name | default | range | live | meaning |", "|---|---|---|---|---|"]
     for p in PARAMETERS:
-        rows.append(f"| `{p.name}` | `{_default(p.default)}` | {p.range_text} | "
+        rng = p.range_text.replace("|", "\\|")
+        rows.append(f"| `{p.name}` | `{_default(p.default)}` | {rng} | "
                     f"{'yes' if p.live else ''} | {p.description} |")
     return "\n".join(rows)
 
