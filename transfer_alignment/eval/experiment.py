@@ -266,12 +266,13 @@ def run_aligner(flight, method: str, align_s: float, free_s: float,
                         np.array([o.xi for o in outputs], dtype=float), errors.attitude_enu,
                         errors.velocity_enu, errors.position_enu)
     return RunResult(
-        group=flight.group, method=method, free_start_s=t_free - t0, free_duration_s=free_s,
+        group=flight.group, method=method, free_start_s=round(t_free - t0, 6),
+        free_duration_s=free_s,
         velocity_error=_free_dict(fe, "velocity"), position_error=_free_dict(fe, "position"),
         attitude_error_arcmin=(errors.attitude_enu[k_end] / ARCMIN).tolist(),
         gyro_bias_error_deg_h=(errors.gyro_bias_flu[k_end] / DEG_H).tolist(),
         accel_bias_error_mg=(errors.accel_bias_flu[k_end, :2] / MG).tolist(),
-        time_to_aligned_s=None if t_aligned is None else t_aligned - t0,
+        time_to_aligned_s=None if t_aligned is None else round(t_aligned - t0, 6),
         xi=asdict(xi), counters=dict(outputs[-1].diagnostics),
         true_gyro_bias_deg_h=gyro_true, true_accel_bias_mg=accel_true,
         params=_non_default(params), note=note, series=series)
@@ -314,7 +315,8 @@ def run_oracle(flight, align_s: float, free_s: float, keep_series: bool = False)
         series = Series(nav.t - t0, nan, nan, nan, nan, np.full(K, np.nan), attitude, velocity,
                         position)
     return RunResult(
-        group=flight.group, method=ORACLE, free_start_s=nav.t[0] - t0, free_duration_s=free_s,
+        group=flight.group, method=ORACLE, free_start_s=round(nav.t[0] - t0, 6),
+        free_duration_s=free_s,
         velocity_error=_free_dict(fe, "velocity"), position_error=_free_dict(fe, "position"),
         attitude_error_arcmin=(attitude[0] / ARCMIN).tolist(),
         gyro_bias_error_deg_h=[0.0, 0.0, 0.0], accel_bias_error_mg=[0.0, 0.0],

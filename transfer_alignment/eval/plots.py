@@ -15,6 +15,8 @@ matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 import numpy as np  # noqa: E402
 
+from transfer_alignment.align import params as P  # noqa: E402
+
 from . import published  # noqa: E402
 
 DEG = math.pi / 180.0
@@ -75,6 +77,13 @@ def plot_xi(results, out_dir: str, group: int = 1, label: str = "") -> str:
         style = "-" if r.method == "AC-H-inf-CP" else "--"
         ax.plot(r.series.t[k], xi, style, color=_colour(r.method), lw=_width(r.method),
                 label=r.method)
+    for r in _runs(results, group):
+        if r.method == "AC-H-inf-CP":
+            bounds = {**P.defaults(), **r.params}
+            for name in ("xi_min", "xi_max"):
+                ax.axhline(bounds[name], color="tab:gray", ls="-.", lw=0.8)
+            ax.plot([], [], color="tab:gray", ls="-.", lw=0.8,
+                    label=f"AC-H-inf bounds [{bounds['xi_min']:g}, {bounds['xi_max']:g}]")
     lo, hi = published.FIG7_XI_RANGE
     ax.axhline(hi, color="tab:orange", ls=":", lw=1.2,
                label=f"paper Fig. 7: xi between about {lo:g} and {hi:g}")

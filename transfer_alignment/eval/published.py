@@ -26,7 +26,8 @@ SETTINGS = {
 }
 
 #: Table 1: velocity errors (m/s) after 10 min of pure inertial navigation, group 1
-#: (curves in Figs. 13-15): east, north, total.
+#: (curves in Figs. 13-15): east, north, total. The totals are up to 2 % above the norm of the
+#: rounded components (e.g. H-inf: hypot(1.11, 1.93) = 2.23, printed 2.26).
 TABLE1_VELOCITY_M_S = {
     "Kalman-CP": {"east": -2.17, "north": 2.58, "total": 3.38},
     "H-inf-CP": {"east": -1.11, "north": 1.93, "total": 2.26},
