@@ -84,6 +84,8 @@ def _cmd_align_bag(args) -> int:
         if args.params_file is None and sidecar.is_file():
             print(f"note: {sidecar} holds the installation of this simulated flight "
                   f"(lever arm, mounting); pass --params-file {sidecar}", file=sys.stderr)
+        if not result.outputs:
+            raise io.BagError("the aligner produced no output (see the input counts above)")
         return 0
 
     return _bag_errors(run)

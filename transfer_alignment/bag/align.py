@@ -152,13 +152,12 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
 
     from transfer_alignment.align import params as P
     from transfer_alignment.align.aligner import Aligner
+    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
     from transfer_alignment.ros.intake import MessageIntake
     from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
     from transfer_alignment.ros.qos import output_qos
 
     from .cdr import decoder, encoder
-
-    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
 
     params = P.validate(dict(params or {}))
     node_params = {**{p.name: p.default for p in NODE_PARAMETERS}, **(node_params or {})}
@@ -183,10 +182,9 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         n = 0
         with io.BagWriter(out_path, storage) as bag:
             qos = output_qos()
-            fields = list(OUTPUT_TOPICS.items())
             conns = [(name, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls), qos),
                       encoder(io.type_string(cls)))
-                     for name, (topic, cls) in fields]
+                     for name, (topic, cls) in OUTPUT_TOPICS.items()]
             diag_conn = bag.add_topic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
                                       qos)
             diag_encode = encoder("diagnostic_msgs/msg/DiagnosticArray")
