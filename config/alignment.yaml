@@ -148,3 +148,172 @@
     # the criteria must hold this long before ALIGNED, s.
     # Range [0, 10000]. Live: may change while running.
     aligned_hold_s: 5.0
+    # local ENU world frame: expected header.frame_id of master/odometry and frame of
+    # slave/odometry; empty accepts any input frame.
+    # Fixed after start-up.
+    world_frame: enu
+    # master body frame: expected child_frame_id of master/odometry and frame_id of master/fix
+    # and master/imu; empty accepts any.
+    # Fixed after start-up.
+    master_frame: master_body
+    # slave IMU body frame: expected frame_id of slave/imu and frame of the bias estimates,
+    # slave/odometry child and slave/fix; empty accepts any input frame.
+    # Fixed after start-up.
+    slave_frame: slave_imu
+
+/**/alignment:
+  ros__parameters:
+    # master/odometry is NED world and FRD body, master/imu FRD (converted to ENU / FLU on
+    # intake).
+    # Fixed after start-up.
+    master_ned: false
+    # slave/imu is in FRD axes (converted to FLU on intake).
+    # Fixed after start-up.
+    slave_frd: false
+    # period of the /diagnostics array, s (node clock).
+    # Range [0.01, 3600]. Fixed after start-up.
+    diagnostics_period_s: 1.0
+    # keep-last depth of each input subscription: messages a busy node can fall behind before
+    # the oldest are dropped (raise it for recordings played faster than real time).
+    # Range [1, 100000]. Fixed after start-up.
+    input_queue_depth: 200
+    # /diagnostics reports WAITING / STALE when no alignment output came for this long, s (node
+    # clock); 0 never.
+    # Range [0, 3600]. Fixed after start-up.
+    stale_after_s: 3.0
+    # executor that runs the node: rclpy.experimental's EventsExecutor or the
+    # SingleThreadedExecutor.
+    # One of: events | single_threaded. Fixed after start-up.
+    executor: events
+
+/**/master_bridge:
+  ros__parameters:
+    # where the messages come from.
+    # One of: sim | topic. Fixed after start-up.
+    source: sim
+    # sim source: scenario name (config/scenarios) or YAML path; both bridges must use the same.
+    # Fixed after start-up.
+    scenario: short
+    # sim source: random seed of the flight, -1 for the scenario's.
+    # Range [-1, 2.14748e+09]. Fixed after start-up.
+    seed: -1
+    # sim source: group number of the flight (paper_groups).
+    # Range [0, 1e+06]. Fixed after start-up.
+    group: 0
+    # sim source: simulated seconds per wall-clock second when pacing or publishing the clock.
+    # Range (0, 1000]. Fixed after start-up.
+    rate: 1.0
+    # sim source: drive /clock from this bridge (the master's default).
+    # Fixed after start-up.
+    publish_clock: true
+    # sim source: publish each sample when /clock reaches its stamp (the slave's default).
+    # Fixed after start-up.
+    follow_clock: false
+    # sim source: stamp of the flight's t = 0, s (the same in both bridges); later than the wall
+    # clock at start-up, it schedules the start at that wall time.
+    # Range (0, 1e+10]. Fixed after start-up.
+    start_time_s: 1000.0
+    # sim source: wall seconds between the subscribers being there and the start of the flight.
+    # Range [0, 3600]. Fixed after start-up.
+    start_delay_s: 1.0
+    # sim source: samples are held until every data topic has this many subscribers.
+    # Range [0, 1000]. Fixed after start-up.
+    wait_for_subscribers: 1
+    # sim source, publish_clock: the flight starts when /clock has this many subscribers.
+    # Range [0, 1000]. Fixed after start-up.
+    clock_subscribers: 1
+    # sim source: wall-clock rate of the pacing timer and of /clock, Hz.
+    # Range [1, 10000]. Fixed after start-up.
+    tick_hz: 200.0
+    # topic source: the driver's Odometry is NED world / FRD body and its Imu FRD.
+    # Fixed after start-up.
+    ned: false
+    # topic source: added to every driver stamp, s.
+    # Range [-1e+06, 1e+06]. Fixed after start-up.
+    time_offset_s: 0.0
+    # topic source: angular velocity standard deviation for Imu messages without covariance,
+    # rad/s (0: leave unknown).
+    # Range [0, 100]. Fixed after start-up.
+    gyro_std_rad_s: 0.0
+    # topic source: specific force standard deviation for Imu messages without covariance, m/s^2
+    # (0: leave unknown).
+    # Range [0, 1000]. Fixed after start-up.
+    accel_std_m_s2: 0.0
+    # topic source: position standard deviation for messages without covariance, m (0: leave
+    # unknown).
+    # Range [0, 1e+06]. Fixed after start-up.
+    position_std_m: 0.0
+    # topic source: velocity standard deviation for Odometry without twist covariance, m/s (0:
+    # leave unknown).
+    # Range [0, 1000]. Fixed after start-up.
+    velocity_std_m_s: 0.0
+    # topic source: attitude standard deviation for Odometry without pose covariance, deg (0:
+    # leave unknown).
+    # Range [0, 180]. Fixed after start-up.
+    attitude_std_deg: 0.0
+    # executor that runs the node: rclpy.experimental's EventsExecutor or the
+    # SingleThreadedExecutor.
+    # One of: events | single_threaded. Fixed after start-up.
+    executor: events
+
+/**/slave_imu:
+  ros__parameters:
+    # where the messages come from.
+    # One of: sim | topic. Fixed after start-up.
+    source: sim
+    # sim source: scenario name (config/scenarios) or YAML path; both bridges must use the same.
+    # Fixed after start-up.
+    scenario: short
+    # sim source: random seed of the flight, -1 for the scenario's.
+    # Range [-1, 2.14748e+09]. Fixed after start-up.
+    seed: -1
+    # sim source: group number of the flight (paper_groups).
+    # Range [0, 1e+06]. Fixed after start-up.
+    group: 0
+    # sim source: simulated seconds per wall-clock second when pacing or publishing the clock.
+    # Range (0, 1000]. Fixed after start-up.
+    rate: 1.0
+    # sim source: drive /clock from this bridge (the master's default).
+    # Fixed after start-up.
+    publish_clock: false
+    # sim source: publish each sample when /clock reaches its stamp (the slave's default).
+    # Fixed after start-up.
+    follow_clock: true
+    # sim source: stamp of the flight's t = 0, s (the same in both bridges); later than the wall
+    # clock at start-up, it schedules the start at that wall time.
+    # Range (0, 1e+10]. Fixed after start-up.
+    start_time_s: 1000.0
+    # sim source: wall seconds between the subscribers being there and the start of the flight.
+    # Range [0, 3600]. Fixed after start-up.
+    start_delay_s: 1.0
+    # sim source: samples are held until every data topic has this many subscribers.
+    # Range [0, 1000]. Fixed after start-up.
+    wait_for_subscribers: 1
+    # sim source, publish_clock: the flight starts when /clock has this many subscribers.
+    # Range [0, 1000]. Fixed after start-up.
+    clock_subscribers: 1
+    # sim source: wall-clock rate of the pacing timer and of /clock, Hz.
+    # Range [1, 10000]. Fixed after start-up.
+    tick_hz: 200.0
+    # topic source: the driver's Imu is in FRD axes.
+    # Fixed after start-up.
+    frd: false
+    # topic source: nominal rotation of the sensor axes in the slave body (roll, pitch, yaw
+    # about the body FLU axes, applied Z-Y-X, deg): v_body = R v_sensor.
+    # Range [-180, 180] per element. Fixed after start-up.
+    sensor_rpy_deg: [0.0, 0.0, 0.0]
+    # topic source: added to every driver stamp, s.
+    # Range [-1e+06, 1e+06]. Fixed after start-up.
+    time_offset_s: 0.0
+    # topic source: angular velocity standard deviation for Imu messages without covariance,
+    # rad/s (0: leave unknown).
+    # Range [0, 100]. Fixed after start-up.
+    gyro_std_rad_s: 0.0
+    # topic source: specific force standard deviation for Imu messages without covariance, m/s^2
+    # (0: leave unknown).
+    # Range [0, 1000]. Fixed after start-up.
+    accel_std_m_s2: 0.0
+    # executor that runs the node: rclpy.experimental's EventsExecutor or the
+    # SingleThreadedExecutor.
+    # One of: events | single_threaded. Fixed after start-up.
+    executor: events

@@ -123,26 +123,45 @@ def test_misspelt_parameter_reported_as_unknown(make_node):
 
 
 # ---------------------------------------------------------------------------- params file
+def _config_sections():
+    """Section key -> the parameters it must hold: the table and the frames for every node,
+    then each node's own."""
+    from transfer_alignment.ros.config import SHARED_PARAMETERS, node_sections
+
+    return {"/**": SHARED_PARAMETERS, **node_sections()}
+
+
 def test_shipped_config_equals_the_table():
+    from transfer_alignment.ros.config import config_text
+
     hint = "regenerate: python -m transfer_alignment.ros.parameters config/alignment.yaml"
     data = yaml.safe_load(CONFIG.read_text())
-    assert list(data) == ["/**"], hint
-    values = data["/**"]["ros__parameters"]
-    assert list(values) == [p.name for p in P.PARAMETERS], hint
-    for p in P.PARAMETERS:
-        assert values[p.name] == p.default and type(values[p.name]) is type(p.default), hint
-    assert CONFIG.read_text() == RP.params_file_text(), hint
+    sections = _config_sections()
+    assert list(data) == list(sections), hint
+    assert [p.name for p in sections["/**"][:len(P.PARAMETERS)]] == [
+        p.name for p in P.PARAMETERS], hint
+    for key, params in sections.items():
+        values = data[key]["ros__parameters"]
+        assert list(values) == [p.name for p in params], hint
+        for p in params:
+            assert values[p.name] == p.default and type(values[p.name]) is type(p.default), hint
+    assert CONFIG.read_text() == config_text(), hint
 
 
 def test_every_parameter_has_its_description_as_a_comment_above_it():
     lines = CONFIG.read_text().splitlines()
-    for p in P.PARAMETERS:
-        (k,) = [i for i, line in enumerate(lines) if line.strip().startswith(p.name + ":")]
-        comment = []
-        while lines[k - 1].strip().startswith("#"):
-            k -= 1
-            comment.insert(0, lines[k].strip().lstrip("# "))
-        assert " ".join(comment) == RP.describe(p)
+    starts = {key: lines.index(f"{key}:") for key in _config_sections()}
+    ends = sorted(starts.values())[1:] + [len(lines)]
+    for key, params in _config_sections().items():
+        first = starts[key]
+        last = next(e for e in ends if e > first)
+        for p in params:
+            (k,) = [i for i in range(first, last) if lines[i].strip().startswith(p.name + ":")]
+            comment = []
+            while lines[k - 1].strip().startswith("#"):
+                k -= 1
+                comment.insert(0, lines[k].strip().lstrip("# "))
+            assert " ".join(comment) == RP.describe(p), (key, p.name)
 
 
 def test_params_file_written_from_values_is_read_back_by_rcl(make_node, tmp_path):

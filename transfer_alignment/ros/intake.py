@@ -145,6 +145,11 @@ class MessageIntake:
         """Restart the alignment (counters, time order and pairing buffers are kept)."""
         self.aligner.reset()
 
+    def last_stamp_ns(self, topic: str) -> int:
+        """Stamp (ns) of the latest message of ``topic`` that passed the checks and the time
+        order (-1 before the first)."""
+        return self._last_ns[topic]
+
     # ------------------------------------------------------------------ diagnostics
     def values(self, now_s: float) -> dict[str, Any]:
         """Diagnostic key/values of every input topic (InputCounters.values) plus the

@@ -245,13 +245,16 @@ def read_params_file(path: str | Path, node_name: str | None = None) -> dict[str
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m transfer_alignment.ros.parameters [PATH]``: write the params file of the
-    table's defaults to PATH (default config/alignment.yaml)."""
+    """``python -m transfer_alignment.ros.parameters [PATH]``: write the shipped params file
+    (ros/config.py: the table and every node's own parameters, at their defaults) to PATH
+    (default config/alignment.yaml)."""
+    from .config import config_text
+
     args = list(sys.argv[1:] if argv is None else argv)
     path = Path(args[0] if args else "config/alignment.yaml")
     path.parent.mkdir(parents=True, exist_ok=True)
-    write_params_file(path)
-    print(f"wrote {path} ({len(PARAMETERS)} parameters)")
+    path.write_text(config_text())
+    print(f"wrote {path} ({len(PARAMETERS)} aligner parameters and the nodes' own)")
     return 0
 
 

@@ -37,7 +37,7 @@ from __future__ import annotations
 import math
 import time
 from abc import ABC, abstractmethod
-from typing import Any, Callable, Mapping
+from typing import Any, Callable, Iterator, Mapping
 
 import numpy as np
 from nav_msgs.msg import Odometry
@@ -189,6 +189,20 @@ class SimSource(Source):
                         ("fix", C.fix_from_nav(nav, p["master_frame"]))]
         ns = [C.stamp_to_ns(C.stamp_from_s(start + float(t))) for t in stamps]
         return ns, make
+
+    @classmethod
+    def with_defaults(cls, role: str, **params) -> "SimSource":
+        """A SimSource with the frame and sim parameters at their defaults but ``params``."""
+        values = {p.name: p.default for p in (*FRAME_PARAMETERS, *cls.parameters(role))}
+        values.update(params)
+        return cls(role, values)
+
+    def messages(self) -> Iterator[tuple[int, str, Any]]:
+        """The whole flight as this bridge publishes it: (stamp ns, ROLE_TOPICS key,
+        message) in publication order."""
+        for i, ns in enumerate(self._stamps_ns):
+            for key, msg in self._make(i):
+                yield ns, key, msg
 
     # -------------------------------------------------------------- running
     def start(self, node: Node, publishers: Mapping[str, Any]) -> None:

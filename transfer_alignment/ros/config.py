@@ -1,0 +1,34 @@
+"""The shipped params file, ``config/alignment.yaml``: the aligner's table and the graph's frame
+names for every node (``/**``), then each node's own parameters in its section
+(``/**/alignment``, ``/**/master_bridge``, ``/**/slave_imu``: any namespace), every one with its
+description as a comment.  ``python -m transfer_alignment.ros.parameters`` writes it.
+"""
+from __future__ import annotations
+
+from transfer_alignment.align.params import PARAMETERS, Param
+
+from .alignment_node import NODE_PARAMETERS
+from .intake import FRAME_PARAMETERS
+from .parameters import params_file_text
+from .sources import MASTER, SLAVE, bridge_parameters
+
+#: Parameters every node reads (the ``/**`` section).
+SHARED_PARAMETERS: tuple[Param, ...] = (*PARAMETERS, *FRAME_PARAMETERS)
+
+
+def node_sections() -> dict[str, tuple[Param, ...]]:
+    """Section key -> the node's own parameters (the shared ones left out)."""
+    shared = {p.name for p in SHARED_PARAMETERS}
+    nodes = {"alignment": NODE_PARAMETERS, "master_bridge": bridge_parameters(MASTER),
+             "slave_imu": bridge_parameters(SLAVE)}
+    return {f"/**/{name}": tuple(p for p in params if p.name not in shared)
+            for name, params in nodes.items()}
+
+
+def config_text() -> str:
+    """The whole params file at the defaults."""
+    text = params_file_text(params=SHARED_PARAMETERS)
+    for key, params in node_sections().items():
+        section = params_file_text(params=params, node=key)
+        text += section[section.index(f"\n{key}:\n"):]
+    return text
