@@ -54,6 +54,7 @@ from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 from . import params as P
 from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, MasterNavSample, NavSolution
+from .verdict import Verdict, VerdictMonitor
 
 DEG = math.pi / 180.0
 ARCMIN = DEG / 60.0
@@ -235,6 +236,8 @@ class Aligner:
         self._accel_n = 0
         self._last_gyro_rfu = (0.0, 0.0, 0.0)
         self._last_diag = None
+        self._verdict = VerdictMonitor()
+        self._last_verdict: Verdict | None = None
         self._aligned_since: float | None = None
         self._xi = math.nan
         self._innovation = np.full(5, np.nan)
@@ -433,6 +436,11 @@ class Aligner:
                 self._count("epochs_coasted")
             else:
                 self._update(t, m, accel_rfu)
+            if self._sins is not None:
+                updated = m is not None and self._last_diag is not None
+                self._verdict.add(t, math.atan2(-C[0, 1], C[1, 1]), f_enu,
+                                  self._last_diag.normalised_innovation_sq if updated
+                                  else math.nan, em.N_MEAS)
             if (self.params["align_duration_s"] > 0.0
                     and t - self._t_start >= self.params["align_duration_s"]):
                 self._enter_free_inertial()
@@ -552,13 +560,17 @@ class Aligner:
         diag = dict(self.counters)
         if self._last_diag is not None:
             diag.update(self._last_diag.counts)
+        if self._state != AlignmentState.FREE_INERTIAL or self._last_verdict is None:
+            self._last_verdict = self._verdict.verdict(
+                max(sd[4], sd[5]) / ARCMIN, sd[6] / ARCMIN, max(sd[9:12]) / DEG_H, self.params)
         return AlignmentOutput(
             t=t, state=self._state, phi_enu=phi,
             gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
             phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
             accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
             xi=self._xi, innovation=self._innovation, nav=nav, reason=self._reason,
-            diagnostics=diag, extra=self._extra(x, sd))
+            diagnostics=diag, extra=self._extra(x, sd), quality=self._last_verdict.quality,
+            advice=self._last_verdict.advice)
 
     def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
         """The extra states' estimates (SI, FLU) with their stds (module docstring)."""

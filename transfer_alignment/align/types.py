@@ -85,3 +85,6 @@ class AlignmentOutput:
     #: ``estimate_delay``, ``estimate_lever_arm``): name -> (value, std), SI units, FLU axes;
     #: empty for the paper's model. See ``Aligner`` for the names.
     extra: dict = field(default_factory=dict)
+    #: alignment quality index in [0, 1] and what is missing (align/verdict.py).
+    quality: float = float("nan")
+    advice: str = ""
