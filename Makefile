@@ -22,7 +22,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment" && touch $(STAMP)
 
 run: $(STAMP)
-	$(BIN)/transfer-alignment simulate --scenario short
+	$(BIN)/transfer-alignment demo
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q test
