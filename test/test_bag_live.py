@@ -2,7 +2,6 @@
 paces by the recorded times and drives /clock, loops until stopped; record keeps every message
 it received when stopped by SIGTERM; and a bag replayed through the live alignment node gives
 align-bag's estimates on that bag."""
-import os
 import signal
 import subprocess
 import sys
