@@ -220,7 +220,7 @@ def test_replay_through_the_live_node_gives_align_bags_estimates(flight_bag, tmp
     params_file = flight_bag / make.PARAMS_FILE
     flight_bag = without_master_imu(flight_bag, tmp_path / "inputs")
     node = procs([sys.executable, "-m", "transfer_alignment.ros.alignment_node", "--ros-args",
-                  "--params-file", params_file, "-p", "executor:=single_threaded"], ros_env)
+                  "--params-file", params_file], ros_env)
     out = tmp_path / "live"
     record = procs(CLI + ["record", out, *OUTPUTS], ros_env)
     record.wait_for(lambda lines: sum("recording /" in line for line in lines) == len(OUTPUTS))
