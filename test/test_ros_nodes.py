@@ -89,10 +89,13 @@ def test_graph_reaches_aligned_and_estimates_match_the_simulated_truth(graph_run
 def test_graph_loses_no_message_at_the_accelerated_rate(graph_run, flight):
     recorder, _, _ = graph_run
     values = recorder.status_values()
-    n_master = len(flight.master.t)
-    for topic, n in ((SLAVE_IMU, len(flight.slave.t)), (MASTER_ODOMETRY, n_master),
-                     (MASTER_FIX, n_master), (MASTER_IMU, n_master)):
-        assert int(values[f"{topic} received"]) == n, topic
+    # The counters come with the last output: every message stamped before it is in them.
+    t_last = recorder.latest_stamp_s - START_S
+    m = flight.master.stamp
+    for topic, stamps in ((SLAVE_IMU, flight.slave.t), (MASTER_ODOMETRY, m), (MASTER_FIX, m),
+                          (MASTER_IMU, m)):
+        received = int(values[f"{topic} received"])
+        assert np.sum(stamps < t_last - 1e-6) <= received <= len(stamps), topic
         assert int(values[f"{topic} rejected"]) == 0, topic
 
 

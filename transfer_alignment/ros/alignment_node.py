@@ -67,9 +67,9 @@ class AlignmentNode(Node):
             self, name, hardware_id, v["diagnostics_period_s"],
             stale_after_s=v["stale_after_s"] or None)
         qos = output_qos()
-        self._output_pubs = [(field, self.create_publisher(kind, topic, qos))
-                            for field, (topic, kind) in OUTPUT_TOPICS.items()
-                            if field != "status"]
+        self._output_pubs = {field: self.create_publisher(kind, topic, qos)
+                             for field, (topic, kind) in OUTPUT_TOPICS.items()
+                             if field != "status"}
         sensor = input_qos(v["input_queue_depth"])
         self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
         self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
@@ -97,13 +97,19 @@ class AlignmentNode(Node):
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, outs: list[AlignmentOutput]) -> None:
-        """Every output topic for each aligner output, the estimates first."""
+        """Every output topic for each aligner output, the estimates first (built and sent
+        before the rest is built)."""
         now_s = self.get_clock().now().nanoseconds * 1e-9
+        pubs = self._output_pubs
         for out in outs:
-            msgs = self.builder.build(out, self.intake.origin, self.intake.values(now_s))
-            for field, pub in self._output_pubs:
-                pub.publish(getattr(msgs, field))
-            self.diagnostics.update(msgs.status)
+            est = self.builder.estimates(out)
+            for field in est._fields:
+                pubs[field].publish(getattr(est, field))
+            odom, fix, st = self.builder.solution(out, self.intake.origin,
+                                                  self.intake.values(now_s))
+            pubs["slave_odometry"].publish(odom)
+            pubs["slave_fix"].publish(fix)
+            self.diagnostics.update(st)
             self.outputs_published += 1
 
     # ------------------------------------------------------------------ control

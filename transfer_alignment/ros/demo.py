@@ -15,6 +15,8 @@ import tempfile
 import time
 from typing import Any
 
+import numpy as np
+
 #: Wall seconds allowed beyond the flight's duration / rate (start-up, simulation, slack).
 _SLACK_S = 60.0
 
@@ -30,13 +32,16 @@ def _progress(values: dict[str, str], t_s: float, duration_s: float, state: str)
             f"misalignment std ENU {std} arcmin   ")
 
 
-def received_table(values: dict[str, str], published: dict[str, int]) -> str:
-    """What the alignment node received of what the bridges published, from its status."""
+def received_table(values: dict[str, str], published: dict[str, np.ndarray],
+                   t_last_s: float) -> str:
+    """What the alignment node received of what the bridges published (stamps per topic, s),
+    from its last status, which counts everything stamped before its own stamp ``t_last_s``."""
     lines = [f"{'input':<18}{'published':>10}{'received':>10}{'rejected':>10}{'lost':>8}"]
-    for topic, n in published.items():
+    for topic, stamps in published.items():
         got = int(values.get(f"{topic} received", 0))
         rejected = int(values.get(f"{topic} rejected", 0))
-        lines.append(f"{topic:<18}{n:>10}{got:>10}{rejected:>10}{n - got:>8}")
+        lost = max(int(np.sum(stamps < t_last_s - 1e-6)) - got, 0)
+        lines.append(f"{topic:<18}{len(stamps):>10}{got:>10}{rejected:>10}{lost:>8}")
     return "\n".join(lines)
 
 
@@ -111,10 +116,10 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
         print(f"live graph: {len(outputs)} alignment outputs over {duration_s:.0f} s of "
               f"flight, filter {outputs[-1].diagnostics.get('filter', '?')}")
         print(estimate_table(outputs, flight))
-        n_master = len(flight.master.t)
+        m = flight.master.stamp
         print(received_table(recorder.status_values(),
-                             {"slave/imu": len(flight.slave.t), "master/odometry": n_master,
-                              "master/fix": n_master, "master/imu": n_master}))
+                             {"slave/imu": flight.slave.t, "master/odometry": m,
+                              "master/fix": m, "master/imu": m}, outputs[-1].t))
         return 0
     except KeyboardInterrupt:
         sys.stderr.write("\ninterrupted; stopping the graph\n")

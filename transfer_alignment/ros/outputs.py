@@ -72,11 +72,16 @@ class OutputBuilder:
         self.hardware_id = hardware_id
         self.filter_name = filter_name
 
-    def build(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
-              values: Mapping[str, Any] | None = None) -> OutputMessages:
-        """The messages of ``out``; ``origin`` (lat rad, lon rad, h m) of the slave odometry's
-        local position (zeros if None); ``values``: extra status key/values (input counters)."""
-        est = C.alignment_msgs(out, self.slave_frame, MISALIGNMENT_FRAME)
+    def estimates(self, out: AlignmentOutput) -> C.AlignmentMessages:
+        """The estimate messages of ``out`` (misalignment, gyro and accelerometer bias, xi)."""
+        return C.alignment_msgs(out, self.slave_frame, MISALIGNMENT_FRAME)
+
+    def solution(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
+                 values: Mapping[str, Any] | None = None
+                 ) -> tuple[Odometry, NavSatFix, DiagnosticStatus]:
+        """The slave odometry, slave fix and status of ``out``; ``origin`` (lat rad, lon rad,
+        h m) of the odometry's local position (zeros if None); ``values``: extra status
+        key/values (input counters)."""
         var = np.asarray(out.phi_std, dtype=float) ** 2
         pose_cov = np.zeros((6, 6))
         pose_cov[3:, 3:] = np.diag(var)
@@ -85,6 +90,13 @@ class OutputBuilder:
         fix = C.fix_from_nav(out.nav, self.slave_frame)
         st = status_from_output(out, self.status_name, self.hardware_id, self.filter_name,
                                 values)
+        return odom, fix, st
+
+    def build(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
+              values: Mapping[str, Any] | None = None) -> OutputMessages:
+        """Every message of ``out`` (:meth:`estimates` and :meth:`solution`)."""
+        est = self.estimates(out)
+        odom, fix, st = self.solution(out, origin, values)
         return OutputMessages(est.misalignment, est.gyro_bias, est.accel_bias, est.xi, st,
                               odom, fix)
 

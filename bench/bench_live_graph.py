@@ -1,0 +1,175 @@
+"""The live graph in real time (200 Hz slave IMU, 50 Hz master): the alignment node's CPU share
+of one core, the latency from a slave stamp to the publication of the estimate it produced
+(median, p99), and the messages lost, with the default (SingleThreadedExecutor) and the events
+executor.
+
+The three nodes run as processes (ros/graph.py) on the short flight cut to ``--duration`` s,
+both bridges wall-clock paced from one scheduled start, so every stamp is the wall-clock time
+of validity of its sample.  Publication times are the DDS source timestamps of the messages
+(the writer's clock, the same machine).  Columns:
+
+- ``stamp->pub``: estimate publication minus its slave stamp (the figure of the targets); it
+  includes the bridges' pacing (a sample goes out at the first tick of their 200 Hz timer at
+  or after its stamp) and the transport to the node;
+- ``input->pub``: estimate publication minus the publication of the later of the two inputs
+  that complete its epoch (the slave sample and the master fix at the same stamp): the node's
+  own share (one transport hop in, intake, aligner epoch, building and publishing);
+- ``stamp->input``: the later input's publication minus the stamp (the bridges' pacing at
+  ``--tick-hz``, not the node's);
+- ``CPU``: the node's user + system time over the flight / wall time, percent of one core;
+- ``lost``: messages the bridges published with stamps before the last estimate's that the
+  node did not receive (its input counters, which come with that estimate's status).
+
+    python bench/bench_live_graph.py [--duration 60] [--executors single_threaded events]
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+
+TARGETS = "targets: no message lost, p99 stamp->pub < 5 ms, CPU < 25 % of a core"
+STARTUP_S = 15.0  # wall seconds between launching the nodes and the scheduled start
+
+
+def _cpu_s(pid: int) -> float:
+    """User + system CPU time of a process, s."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+
+
+def _scenario(duration_s: float, folder: Path) -> Path:
+    path = folder / "bench_flight.yaml"
+    path.write_text(f"extends: short\nname: bench\nduration_s: {duration_s}\n"
+                    f"align_duration_s: {duration_s}\n")
+    return path
+
+
+def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -> dict:
+    """One real-time run of the graph with the alignment node on ``executor``."""
+    import rclpy
+    from rclpy.executors import SingleThreadedExecutor
+    from rclpy.node import Node
+    from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from transfer_alignment.ros import convert as C
+    from transfer_alignment.ros.graph import Graph, graph_env, node_command, sim_graph_params
+    from transfer_alignment.ros.intake import INPUT_TOPICS
+    from transfer_alignment.ros.outputs import OUTPUT_TOPICS
+    from transfer_alignment.ros.sources import ROLE_TOPICS, load_flight
+
+    folder = Path(tempfile.mkdtemp(prefix="bench_live_graph_"))
+    scenario = str(_scenario(duration_s, folder))
+    flight = load_flight({"scenario": scenario, "seed": -1, "group": 0})
+    start_s = math.ceil(time.time() + STARTUP_S)
+    bridges = {"publish_clock": False, "follow_clock": False, "start_time_s": float(start_s),
+               "wait_for_subscribers": 2, "tick_hz": tick_hz}
+    params = sim_graph_params(flight, scenario, -1, 1.0, bridges=bridges,
+                              alignment={"use_sim_time": False, "executor": executor})
+    env = graph_env(domain_id)
+    env["ROS_LOG_DIR"] = str(folder)
+    os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
+                                            "ROS_LOG_DIR", "HOME")})
+    graph = Graph({n: node_command(n, p) for n, p in params.items()}, env, folder)
+    context = rclpy.Context()
+    rclpy.init(context=context, args=[])
+    node = Node("bench_recorder", context=context)
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
+                     reliability=ReliabilityPolicy.RELIABLE)
+    published: dict[str, dict[int, int]] = {t: {} for t in (*INPUT_TOPICS, "estimate")}
+    status = []
+
+    def stamped(topic):
+        def cb(msg, info):
+            published[topic][C.stamp_to_ns(msg.header.stamp)] = info["source_timestamp"]
+        return cb
+
+    types = {topic: kind for role in ROLE_TOPICS.values() for topic, kind in role.values()}
+    for topic in INPUT_TOPICS:
+        node.create_subscription(types[topic], topic, stamped(topic), qos)
+    mis_topic, mis_type = OUTPUT_TOPICS["misalignment"]
+    node.create_subscription(mis_type, mis_topic, stamped("estimate"), qos)
+    st_topic, st_type = OUTPUT_TOPICS["status"]
+    node.create_subscription(st_type, st_topic, status.append, qos)
+    spin = SingleThreadedExecutor(context=context)
+    spin.add_node(node)
+    cpu = {}
+    try:
+        graph.start()
+        t_first = start_s + 2.0          # past the initialisation of the alignment
+        t_end = start_s + duration_s
+        while time.time() < t_end + 1.0:
+            spin.spin_once(timeout_sec=0.05)
+            if graph.exited():
+                raise RuntimeError(f"a node ended: {graph.exited()}\n"
+                                   + graph.log(next(iter(graph.exited())))[-2000:])
+            if "t0" not in cpu and time.time() >= t_first:
+                cpu["t0"], cpu["c0"] = time.time(), _cpu_s(graph.pid("alignment"))
+            if "t1" not in cpu and time.time() >= t_end:
+                cpu["t1"], cpu["c1"] = time.time(), _cpu_s(graph.pid("alignment"))
+    finally:
+        codes = graph.stop()
+        rclpy.try_shutdown(context=context)
+    est = published["estimate"]
+    stamps = np.array(sorted(est))
+    pub = np.array([est[s] for s in stamps])
+    lat_ms = (pub - stamps) * 1e-6
+    slave, fix = published["slave/imu"], published["master/fix"]
+    trigger = np.array([max(slave.get(s, -1), fix.get(s, -1)) for s in stamps])
+    ok = trigger > 0
+    own_ms = (pub - trigger)[ok] * 1e-6
+    late_ms = (trigger - stamps)[ok] * 1e-6
+    values = {kv.key: kv.value for kv in status[-1].values} if status else {}
+    # The counters come with the last estimate: the messages stamped before it must all be in.
+    t_last = (stamps[-1] - start_s * 1_000_000_000) * 1e-9
+    before = {"slave/imu": int(np.sum(flight.slave.t < t_last - 1e-6)),
+              **{t: int(np.sum(flight.master.stamp < t_last - 1e-6)) for t in INPUT_TOPICS[1:]}}
+    lost = sum(max(n - int(values.get(f"{t} received", 0)), 0) for t, n in before.items())
+    late_start = (slave[min(slave)] - min(slave)) * 1e-9 if slave else math.nan
+    return {"executor": executor, "estimates": len(stamps),
+            "p50": float(np.median(lat_ms)), "p99": float(np.percentile(lat_ms, 99)),
+            "own50": float(np.median(own_ms)), "own99": float(np.percentile(own_ms, 99)),
+            "late50": float(np.median(late_ms)), "late99": float(np.percentile(late_ms, 99)),
+            "cpu": 100.0 * (cpu["c1"] - cpu["c0"]) / (cpu["t1"] - cpu["t0"]),
+            "lost": lost, "codes": codes, "first_sample_late_s": late_start}
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--duration", type=float, default=60.0, help="flight seconds per run")
+    parser.add_argument("--executors", nargs="+", default=["single_threaded", "events"])
+    parser.add_argument("--tick-hz", type=float, default=1000.0,
+                        help="the bridges' pacing timer, Hz (their publication granularity)")
+    parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID")
+                                                          or os.getpid() % 102))
+    args = parser.parse_args(argv)
+    os.environ.setdefault("HOME", "/tmp")
+    rows = []
+    for executor in args.executors:
+        print(f"running the graph for {args.duration:g} s with the {executor} executor ...",
+              file=sys.stderr, flush=True)
+        rows.append(run_once(executor, args.duration, args.domain, args.tick_hz))
+    print(f"live graph, 200 Hz slave + 50 Hz master, {args.duration:g} s real time, bridges "
+          f"paced at {args.tick_hz:g} Hz; {TARGETS}")
+    print(f"{'executor':<16}{'estimates':>10}{'stamp->pub':>12}{'p99':>7}{'input->pub':>12}"
+          f"{'p99':>7}{'stamp->input':>14}{'p99':>7}{'CPU %':>7}{'lost':>6}")
+    print(f"{'':<26}{'p50 (ms)':>12}{'':>7}{'p50 (ms)':>12}{'':>7}{'p50 (ms)':>14}")
+    for r in rows:
+        print(f"{r['executor']:<16}{r['estimates']:>10}{r['p50']:>12.2f}{r['p99']:>7.2f}"
+              f"{r['own50']:>12.2f}{r['own99']:>7.2f}{r['late50']:>14.2f}{r['late99']:>7.2f}"
+              f"{r['cpu']:>7.1f}{r['lost']:>6}")
+        if r["first_sample_late_s"] > 0.05 or any(c != 0 for c in r["codes"].values()):
+            print(f"  note: first sample published {r['first_sample_late_s']:.3f} s after its "
+                  f"stamp; exit codes {r['codes']}")
+    print(f"load average during the runs: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
