@@ -166,13 +166,23 @@ def test_empty_expected_frame_accepts_any():
     assert len(rec.slave) == 1
 
 
-def test_per_topic_time_order_kept_older_and_duplicate_stamps_refused():
+def test_time_order_is_the_aligners_and_its_refusals_are_counted_per_topic():
+    intake = MessageIntake(Aligner())
+    for ns in (3 * S, 2_900_000_000, 3 * S, 3_100_000_000):   # out of order, duplicate
+        intake.on_slave_imu(imu(ns))
+    counters = intake.counters[SLAVE_IMU]
+    assert counters.rejected == {"refused by the aligner": 2} and counters.received == 4
+    assert intake.aligner.counters["slave_imu_received"] == 2
+
+
+def test_pairing_restarts_with_a_new_time_base():
     rec = RecordingAligner()
     intake = MessageIntake(rec)
-    for ns in (3 * S, 2 * S, 3 * S, 4 * S):
-        intake.on_slave_imu(imu(ns))
-    assert [s.t for s in rec.slave] == [3.0, 4.0]
-    assert intake.counters[SLAVE_IMU].rejected == {"bad stamp": 2}
+    intake.on_master_odometry(odom(10 * S))      # its fix never comes: the bag loops
+    intake.on_master_fix(fix(5 * S))
+    intake.on_master_odometry(odom(5 * S))
+    assert [m.t for m in rec.master] == [5.0]
+    assert intake.unmatched == {MASTER_ODOMETRY: 1, MASTER_FIX: 0}
 
 
 def test_bad_messages_counted_by_category_and_aligner_refusals_counted_too():

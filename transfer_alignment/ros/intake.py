@@ -1,21 +1,25 @@
 """The one path from input messages to the aligner, shared by the live node and the offline bag
-command: checks, per-topic time order, frame ids, NED/FRD conversion, odometry/fix pairing.
+command: checks, frame ids, NED/FRD conversion, odometry/fix pairing, in per-topic order.
 
 Messages are read by attribute only (rclpy or rosbags messages).  Per message:
 
 1. the convert.py check of its type (a reason ``"<category>: <detail>"`` refuses it);
 2. its frame ids against the node's parameters (``bad frame``; an empty expected name accepts
    any frame);
-3. per-topic time order: a stamp not later than the topic's previous one is refused
-   (``bad stamp: ... not after ...``);
-4. conversion (FRD -> FLU, NED -> ENU when the flags say the driver uses them) and hand-over:
+3. conversion (FRD -> FLU, NED -> ENU when the flags say the driver uses them) and hand-over:
    ``slave/imu`` and ``master/imu`` at once; ``master/odometry`` and ``master/fix`` are paired
    by exact stamp (either may come first) into one master sample.  Each pairing buffer holds
    :data:`PAIR_BUFFER` messages; a message whose partner can no longer come (the other topic
    has passed its stamp, or it fell out of the buffer) is counted ``unmatched``.
 
+Time order is the aligner's (duplicates, out-of-order stamps, time jumps of a looping bag or a
+restarted /clock): the intake hands every message over in the order it came, and a stamp not
+later than its topic's previous one only drops from the pairing buffers (counted unmatched)
+what belongs to the old time base: that topic's waiting messages and the other's later ones.
+
 Every refusal is counted per topic by category in :class:`InputCounters` (also the aligner's
-own refusals, category ``refused by the aligner``); nothing refused is used.
+own refusals, category ``refused by the aligner``); nothing refused is used.  An odometry or
+fix waiting for its partner is counted when the pair is handed over (or as unmatched).
 """
 from __future__ import annotations
 
@@ -94,11 +98,11 @@ class MessageIntake:
         """One sensor_msgs/Imu of the slave."""
         p = self.params
         reason = (C.check_imu(msg)
-                  or _frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id, p["slave_frame"])
-                  or self._order(SLAVE_IMU, msg.header.stamp))
+                  or _frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id, p["slave_frame"]))
         if reason:
             self.counters[SLAVE_IMU].reject(reason)
             return []
+        self._arrived(SLAVE_IMU, C.stamp_to_ns(msg.header.stamp))
         sample = C.imu_from_msg(msg, frd=p["slave_frd"])
         return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
                                self.aligner.add_slave_imu, sample)[0]
@@ -110,16 +114,14 @@ class MessageIntake:
                   or _frame_reason(MASTER_ODOMETRY, "frame_id", msg.header.frame_id,
                                    p["world_frame"])
                   or _frame_reason(MASTER_ODOMETRY, "child_frame_id", msg.child_frame_id,
-                                   p["master_frame"])
-                  or self._order(MASTER_ODOMETRY, msg.header.stamp))
+                                   p["master_frame"]))
         return self._pair(MASTER_ODOMETRY, msg, reason)
 
     def on_master_fix(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/NavSatFix of the master (paired with its Odometry)."""
         reason = (C.check_nav_sat_fix(msg)
                   or _frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id,
-                                   self.params["master_frame"])
-                  or self._order(MASTER_FIX, msg.header.stamp))
+                                   self.params["master_frame"]))
         return self._pair(MASTER_FIX, msg, reason)
 
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
@@ -127,11 +129,11 @@ class MessageIntake:
         p = self.params
         reason = (C.check_imu(msg)
                   or _frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id,
-                                   p["master_frame"])
-                  or self._order(MASTER_IMU, msg.header.stamp))
+                                   p["master_frame"]))
         if reason:
             self.counters[MASTER_IMU].reject(reason)
             return []
+        self._arrived(MASTER_IMU, C.stamp_to_ns(msg.header.stamp))
         sample = C.imu_from_msg(msg, frd=p["master_ned"])
         self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
                         self.aligner.add_master_imu, sample)
@@ -142,12 +144,12 @@ class MessageIntake:
         return self.aligner.flush()
 
     def reset(self) -> None:
-        """Restart the alignment (counters, time order and pairing buffers are kept)."""
+        """Restart the alignment (counters and pairing buffers are kept)."""
         self.aligner.reset()
 
     def last_stamp_ns(self, topic: str) -> int:
-        """Stamp (ns) of the latest message of ``topic`` that passed the checks and the time
-        order (-1 before the first)."""
+        """Stamp (ns) of the latest message of ``topic`` that passed the checks (-1 before the
+        first)."""
         return self._last_ns[topic]
 
     # ------------------------------------------------------------------ diagnostics
@@ -162,14 +164,12 @@ class MessageIntake:
         return out
 
     # ------------------------------------------------------------------ internals
-    def _order(self, topic: str, stamp) -> str:
-        """'' and the stamp recorded when it is later than the topic's previous one."""
-        ns = C.stamp_to_ns(stamp)
-        last = self._last_ns[topic]
-        if ns <= last:
-            return f"bad stamp: {topic} stamp {ns} ns not after the previous {last} ns"
+    def _arrived(self, topic: str, ns: int) -> bool:
+        """Record a checked message's stamp; True when it is not later than the topic's
+        previous one."""
+        back = ns <= self._last_ns[topic]
         self._last_ns[topic] = ns
-        return ""
+        return back
 
     def _hand_over(self, topic: str, t: float, rejected_key: str, add,
                    sample) -> tuple[list[AlignmentOutput], bool]:
@@ -190,6 +190,15 @@ class MessageIntake:
         other = MASTER_FIX if topic == MASTER_ODOMETRY else MASTER_ODOMETRY
         ns = C.stamp_to_ns(msg.header.stamp)
         theirs = self._waiting[other]
+        if self._arrived(topic, ns):
+            # Out of order or a new time base: this topic's waiting messages and the other's
+            # later than this one belong to the old one.
+            old = [k for k in theirs if k > ns]
+            for k in old:
+                del theirs[k]
+            self.unmatched[other] += len(old)
+            self.unmatched[topic] += len(self._waiting[topic])
+            self._waiting[topic].clear()
         # The other topic is in stamp order: its messages older than this one never pair.
         while theirs and next(iter(theirs)) < ns:
             theirs.popitem(last=False)

@@ -10,6 +10,7 @@ parameter at start-up (the message, naming the parameter, on stderr).
 """
 from __future__ import annotations
 
+import gc
 import sys
 from typing import Callable, Sequence
 
@@ -51,6 +52,10 @@ def run_node(make_node: Callable[[], Node], name: str,
         except ParameterError as err:
             print(f"{name}: error: {err}", file=sys.stderr)
             return 2
+        # Start-up objects (modules, the flight of a sim source) never become garbage: moved
+        # out of the collector's sight, later collections stay short (latency).
+        gc.collect()
+        gc.freeze()
         executor = make_executor(node.get_parameter(EXECUTOR_PARAMETER.name).value)
         executor.add_node(node)
         try:
