@@ -282,3 +282,25 @@ def test_reset_service_restarts_the_alignment_from_the_master(alignment_node, ma
     assert node.aligner.counters["resets"] == 1 and node.aligner.counters["initialisations"] == 2
     assert node.aligner.state == AlignmentState.ALIGNING
     executor.remove_node(client_node)
+
+
+def test_shipped_params_file_configures_every_node_without_unknown_names(ros_context):
+    from pathlib import Path
+
+    from transfer_alignment.ros import parameters as RP
+    from transfer_alignment.ros.alignment_node import AlignmentNode
+    from transfer_alignment.ros.master_bridge import MasterBridge
+    from transfer_alignment.ros.slave_imu import SlaveImu
+
+    config = str(Path(__file__).resolve().parents[1] / "config" / "alignment.yaml")
+    for cls in (AlignmentNode, MasterBridge, SlaveImu):
+        node = cls(context=ros_context, cli_args=["--ros-args", "--params-file", config,
+                                                   "-r", "__ns:=/config_test"])
+        try:
+            declared = node.parameters.values
+            assert RP.unknown_overrides(node, declared) == [], cls.__name__
+            overrides = getattr(node, "_parameter_overrides", {})
+            assert {"world_frame", "executor"} <= set(overrides) <= set(declared) | {
+                p.name for p in RP.PARAMETERS}
+        finally:
+            node.destroy_node()
