@@ -304,3 +304,44 @@ def test_shipped_params_file_configures_every_node_without_unknown_names(ros_con
                 p.name for p in RP.PARAMETERS}
         finally:
             node.destroy_node()
+
+
+def test_shadow_filters_publish_their_estimates_under_their_own_namespace(ros_context, flight,
+                                                                          make_node):
+    """shadow_filters: kf runs beside the main achinf on the same stream and publishes
+    alignment/kf/*, with the estimates of a Kalman aligner alone on those messages."""
+    from rclpy.executors import SingleThreadedExecutor
+    from geometry_msgs.msg import Vector3Stamped
+
+    from transfer_alignment.ros.alignment_node import AlignmentNode
+
+    args = ["--ros-args", "-r", "__ns:=/shadow_test", "-p", "shadow_filters:=kf"]
+    for key, value in flight_geometry_params(flight.truth).items():
+        args += ["-p", f"{key}:={value}"]
+    node = AlignmentNode(context=ros_context, cli_args=args)
+    listener = make_node("shadow_listener", namespace="/shadow_test")
+    got = []
+    listener.create_subscription(Vector3Stamped, "alignment/kf/gyro_bias", got.append, 100)
+    executor = SingleThreadedExecutor(context=ros_context)
+    executor.add_node(node)
+    executor.add_node(listener)
+    try:
+        assert _spin_until(executor, lambda: node.count_subscribers("alignment/kf/gyro_bias")
+                           >= 1, 5.0)
+        messages = flight_messages(3.0)
+        _feed(node, messages)
+        n = node.outputs_published
+        assert n > 10
+        assert _spin_until(executor, lambda: len(got) >= n, 5.0)
+        intake = MessageIntake(Aligner({**node.parameters.aligner_values, "filter": "kf"}),
+                               node.parameters.values)
+        ref = []
+        for topic, msg in messages:
+            ref += {SLAVE_IMU: intake.on_slave_imu, MASTER_ODOMETRY: intake.on_master_odometry,
+                    MASTER_FIX: intake.on_master_fix,
+                    MASTER_IMU: intake.on_master_imu}[topic](msg)
+        last = got[len(ref) - 1].vector
+        np.testing.assert_allclose([last.x, last.y, last.z], ref[-1].gyro_bias_flu, rtol=1e-12)
+    finally:
+        executor.shutdown()
+        node.destroy_node()

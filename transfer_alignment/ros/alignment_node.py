@@ -10,6 +10,8 @@ and the Aligner, and publishes every output of the contract for each aligner out
   ``alignment/status`` at every output and ``/diagnostics`` every ``diagnostics_period_s``
   (node clock, so ``use_sim_time`` follows ``/clock``).
 - ``alignment/reset`` (std_srvs/Trigger): restart the alignment from the master.
+- ``shadow_filters`` (e.g. ``kf,hinf``): those filters run beside the main one on the same
+  stream (align/shadow.py) and publish their estimates under ``alignment/<filter>/``.
 - Parameters: the aligner's table plus the node's own, declared with descriptions and ranges,
   validated at start-up; live ones go to ``Aligner.set_params`` (a refusal refuses the change).
 
@@ -24,7 +26,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
-from transfer_alignment.align.aligner import Aligner
+from transfer_alignment.align.shadow import SideBySide, parse_shadow_filters
 from transfer_alignment.align.params import Param
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 
@@ -46,8 +48,15 @@ NODE_PARAMETERS: tuple[Param, ...] = (
           "(raise it for recordings played faster than real time)", 1, 100000),
     Param("stale_after_s", 3.0, "float", "/diagnostics reports WAITING / STALE when no "
           "alignment output came for this long, s (node clock); 0 never", 0.0, 3600.0),
+    Param("shadow_filters", "", "str", "filters to run side by side with the main one on the "
+          "same input stream, comma-separated (e.g. 'kf,hinf'): each publishes its estimates "
+          "under alignment/<filter>/ (misalignment, gyro_bias, accel_bias, xi) and costs as "
+          "much CPU as the main one; the contract's outputs stay the main filter's"),
     EXECUTOR_PARAMETER,
 )
+
+#: The estimate topics a shadow filter publishes under alignment/<filter>/.
+SHADOW_FIELDS = ("misalignment", "gyro_bias", "accel_bias", "xi")
 
 
 class AlignmentNode(Node):
@@ -59,7 +68,8 @@ class AlignmentNode(Node):
         self.parameters = NodeParameters(self, extra=NODE_PARAMETERS,
                                          on_change=self._on_change)
         v = self.parameters.values
-        self.aligner = Aligner(self.parameters.aligner_values)
+        shadows = parse_shadow_filters(v["shadow_filters"], v["filter"])
+        self.aligner = SideBySide(self.parameters.aligner_values, shadows)
         self.intake = MessageIntake(self.aligner, v)
         name, hardware_id = status_name(self), v["slave_frame"]
         self.builder = OutputBuilder(v, name, hardware_id, v["filter"])
@@ -70,6 +80,12 @@ class AlignmentNode(Node):
         self._output_pubs = {field: self.create_publisher(kind, topic, qos)
                              for field, (topic, kind) in OUTPUT_TOPICS.items()
                              if field != "status"}
+        self._shadow_pubs = {
+            name: {f: self.create_publisher(OUTPUT_TOPICS[f][1],
+                                            OUTPUT_TOPICS[f][0].replace("alignment/",
+                                                                        f"alignment/{name}/"),
+                                            qos) for f in SHADOW_FIELDS}
+            for name in shadows}
         sensor = input_qos(v["input_queue_depth"])
         self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
         self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
@@ -111,6 +127,11 @@ class AlignmentNode(Node):
             pubs["slave_fix"].publish(fix)
             self.diagnostics.update(st)
             self.outputs_published += 1
+        for name, shadow_outs in self.aligner.take_shadow_outputs().items():
+            for out in shadow_outs:
+                est = self.builder.estimates(out)
+                for field in SHADOW_FIELDS:
+                    self._shadow_pubs[name][field].publish(getattr(est, field))
 
     # ------------------------------------------------------------------ control
     def _on_change(self, changes: dict) -> None:
