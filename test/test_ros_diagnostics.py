@@ -174,3 +174,13 @@ def test_input_qos_hears_reliable_and_best_effort_sensor_publishers(make_node):
         node.destroy_subscription(reliable_sub)
         for s in subs.values():
             node.destroy_subscription(s)
+
+
+def test_status_carries_the_verdict_and_the_extra_estimates():
+    import dataclasses
+
+    out = dataclasses.replace(_output(), quality=0.4, advice="needs a heading change",
+                              extra={"master_latency_s": (0.05, 0.001)})
+    values = _values(status_from_output(out, "n: alignment", "imu", "achinf"))
+    assert values["quality"] == "0.4" and values["advice"] == "needs a heading change"
+    assert values["master_latency_s"] == "0.05" and values["master_latency_s_std"] == "0.001"

@@ -87,7 +87,12 @@ def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
         "gyro_bias_std_flu_deg_h": np.asarray(out.gyro_bias_std_flu) / DEG_H,
         "accel_bias_flu_mg": np.asarray(out.accel_bias_flu) / MG,
         "accel_bias_std_flu_mg": np.asarray(out.accel_bias_std_flu) / MG,
+        "quality": out.quality,
+        "advice": out.advice,
     }
+    for name, (value, std) in out.extra.items():
+        values[name] = value
+        values[name + "_std"] = std
     values.update(counters)
     return values
 
