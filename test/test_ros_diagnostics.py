@@ -181,6 +181,6 @@ def test_status_carries_the_verdict_and_the_extra_estimates():
 
     out = dataclasses.replace(_output(), quality=0.4, advice="needs a heading change",
                               extra={"master_latency_s": (0.05, 0.001)})
-    values = _values(status_from_output(out, "n: alignment", "imu", "achinf"))
+    values = _values(D.status_from_output(out, "n: alignment", "imu", "achinf"))
     assert values["quality"] == "0.4" and values["advice"] == "needs a heading change"
     assert values["master_latency_s"] == "0.05" and values["master_latency_s_std"] == "0.001"
