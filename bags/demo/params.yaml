@@ -138,6 +138,66 @@
     # alignment from the master.
     # Range (0, 60]. Live: may change while running.
     max_slave_gap_s: 0.1
+    # a stamp more than this before its stream's latest is a backwards time jump (looping bag,
+    # restarted /clock): once confirmed the alignment restarts cleanly; nearer ones are rejected
+    # as out of order, s.
+    # Range [0, 1e+09]. Live: may change while running.
+    max_time_jump_back_s: 1.0
+    # treat any backwards stamp as a time jump, not only those beyond max_time_jump_back_s (as
+    # robot_localization's reset_on_time_jump).
+    # Live: may change while running.
+    reset_on_time_jump: false
+    # a time jump (back beyond max_time_jump_back_s, or ahead beyond the stream's gap limit
+    # max_slave_gap_s / master_timeout_s) is confirmed once consecutive samples beyond it, in
+    # order among themselves, span this; they are rejected until then, so a single bad stamp is
+    # only rejected (0: the first sample confirms), s.
+    # Range [0, 60]. Live: may change while running.
+    time_jump_confirm_s: 0.01
+    # known fixed offset of the master clock: master stamp minus slave stamp of the same
+    # instant, subtracted from the master stamps, s.
+    # Range [-1e+06, 1e+06]. Fixed after start-up.
+    master_clock_offset_s: 0.0
+    # a master sample stamped further than this from the latest slave stamp when it arrives
+    # means a clock offset (or data that late): the master is not used (WAITING / DEGRADED with
+    # the reason) until they agree, s.
+    # Range (0, 1e+06]. Live: may change while running.
+    max_clock_offset_s: 1.0
+    # IMU samples (slave and master) with a larger angular rate magnitude are rejected as
+    # implausible, rad/s.
+    # Range (0, 10000]. Live: may change while running.
+    max_gyro_rate_rad_s: 35.0
+    # IMU samples (slave and master) with a larger specific force magnitude are rejected as
+    # implausible, m/s^2.
+    # Range (0, 100000]. Live: may change while running.
+    max_specific_force_m_s2: 500.0
+    # master samples with a larger speed are rejected as implausible, m/s.
+    # Range (0, 100000]. Live: may change while running.
+    max_master_speed_m_s: 1000.0
+    # master samples with a larger height magnitude (above or below the WGS-84 ellipsoid) are
+    # rejected as implausible, m.
+    # Range (0, 1e+07]. Live: may change while running.
+    max_master_height_m: 100000.0
+    # window of the gravity-direction check: a mean specific force pointing down in ENU (gravity
+    # on -z: NED/FRD data labelled ENU/FLU) refuses the master (from master/imu) or fails the
+    # alignment (slave); 0 disables, s.
+    # Range [0, 60]. Live: may change while running.
+    frame_check_window_s: 1.0
+    # mean normalised innovation squared per measurement over divergence_window_s above which
+    # the filter has diverged: FAILED, restart from the master (about 1 for a consistent Kalman
+    # filter); 0 disables.
+    # Range [0, 1e+12]. Live: may change while running.
+    divergence_nis: 1000.0
+    # window of the divergence test, s.
+    # Range (0, 3600]. Live: may change while running.
+    divergence_window_s: 10.0
+    # condition (33)/(43) failing (compensation or fallback) on every update for this long means
+    # the H-infinity filter has failed: FAILED, restart from the master; 0 disables, s.
+    # Range [0, 1e+06]. Live: may change while running.
+    max_positivity_failure_s: 20.0
+    # largest asymmetry of P (max abs(P - P^T)) relative to its largest variance before the
+    # filter has failed: FAILED, restart from the master.
+    # Range (0, 1]. Live: may change while running.
+    max_covariance_asymmetry: 1.0e-06
     # ALIGNED needs the east and north misalignment standard deviations below this, arcmin.
     # Range (0, 10000]. Live: may change while running.
     aligned_level_std_arcmin: 0.5

@@ -184,6 +184,55 @@ PARAMETERS: tuple[Param, ...] = (
     Param("max_slave_gap_s", 0.1, "float", "slave IMU gaps up to this are bridged by one longer "
           "step; longer gaps restart the alignment from the master", 0.0, 60.0, live=True,
           open_low=True),
+    Param("max_time_jump_back_s", 1.0, "float", "a stamp more than this before its stream's "
+          "latest is a backwards time jump (looping bag, restarted /clock): once confirmed the "
+          "alignment restarts cleanly; nearer ones are rejected as out of order, s", 0.0, 1e9,
+          live=True),
+    Param("reset_on_time_jump", False, "bool", "treat any backwards stamp as a time jump, not "
+          "only those beyond max_time_jump_back_s (as robot_localization's reset_on_time_jump)",
+          live=True),
+    Param("time_jump_confirm_s", 0.01, "float", "a time jump (back beyond "
+          "max_time_jump_back_s, or ahead beyond the stream's gap limit max_slave_gap_s / "
+          "master_timeout_s) is confirmed once consecutive samples beyond it, in order among "
+          "themselves, span this; they are rejected until then, so a single bad stamp is only "
+          "rejected (0: the first sample confirms), s", 0.0, 60.0, live=True),
+    Param("master_clock_offset_s", 0.0, "float", "known fixed offset of the master clock: "
+          "master stamp minus slave stamp of the same instant, subtracted from the master "
+          "stamps, s", -1e6, 1e6),
+    Param("max_clock_offset_s", 1.0, "float", "a master sample stamped further than this from "
+          "the latest slave stamp when it arrives means a clock offset (or data that late): "
+          "the master is not used (WAITING / DEGRADED with the reason) until they agree, s",
+          0.0, 1e6, live=True, open_low=True),
+    # --- plausibility of the inputs -------------------------------------------------------
+    Param("max_gyro_rate_rad_s", 35.0, "float", "IMU samples (slave and master) with a larger "
+          "angular rate magnitude are rejected as implausible, rad/s", 0.0, 1e4, live=True,
+          open_low=True),
+    Param("max_specific_force_m_s2", 500.0, "float", "IMU samples (slave and master) with a "
+          "larger specific force magnitude are rejected as implausible, m/s^2", 0.0, 1e5,
+          live=True, open_low=True),
+    Param("max_master_speed_m_s", 1000.0, "float", "master samples with a larger speed are "
+          "rejected as implausible, m/s", 0.0, 1e5, live=True, open_low=True),
+    Param("max_master_height_m", 1e5, "float", "master samples with a larger height magnitude "
+          "(above or below the WGS-84 ellipsoid) are rejected as implausible, m", 0.0, 1e7,
+          live=True, open_low=True),
+    Param("frame_check_window_s", 1.0, "float", "window of the gravity-direction check: a mean "
+          "specific force pointing down in ENU (gravity on -z: NED/FRD data labelled ENU/FLU) "
+          "refuses the master (from master/imu) or fails the alignment (slave); 0 disables, s",
+          0.0, 60.0, live=True),
+    # --- filter health --------------------------------------------------------------------
+    Param("divergence_nis", 1000.0, "float", "mean normalised innovation squared per "
+          "measurement over divergence_window_s above which the filter has diverged: FAILED, "
+          "restart from the master (about 1 for a consistent Kalman filter); 0 disables",
+          0.0, 1e12, live=True),
+    Param("divergence_window_s", 10.0, "float", "window of the divergence test, s", 0.0,
+          3600.0, live=True, open_low=True),
+    Param("max_positivity_failure_s", 20.0, "float", "condition (33)/(43) failing "
+          "(compensation or fallback) on every update for this long means the H-infinity "
+          "filter has failed: FAILED, restart from the master; 0 disables, s", 0.0, 1e6,
+          live=True),
+    Param("max_covariance_asymmetry", 1e-6, "float", "largest asymmetry of P (max abs(P - "
+          "P^T)) relative to its largest variance before the filter has failed: FAILED, restart "
+          "from the master", 0.0, 1.0, live=True, open_low=True),
     # --- convergence criterion ------------------------------------------------------------
     Param("aligned_level_std_arcmin", 0.5, "float", "ALIGNED needs the east and north "
           "misalignment standard deviations below this, arcmin", 0.0, 1e4, live=True,
