@@ -249,6 +249,7 @@ def test_replay_through_the_live_node_gives_align_bags_estimates(flight_bag, tmp
     for _, msg in live["/slave/fix"]:
         ref = by_stamp["slave/fix"][stamp_ns(msg)]
         assert (msg.latitude, msg.longitude) == (ref.latitude, ref.longitude)
-    states = [m.message for _, m in live["/alignment/status"]]
+    states = [m.message for _, m in live["/alignment/status"]      # outputs, not the statuses
+              if any(kv.key == "stamp_s" for kv in m.values)]      # between them (WAITING)
     assert states == [o.state.value for o in offline.outputs[:len(states)]]
     assert states[-1] == "FREE_INERTIAL"

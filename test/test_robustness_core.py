@@ -287,7 +287,7 @@ def test_a_master_clock_offset_is_reported_and_the_master_not_used(offset_s, wor
     al = Aligner()
     outs = al.run(offset)
     assert al.counters["clock_offset_episodes"] == 1
-    assert f"master stamps 5.00 s {word} the slave's" in al.last["clock_offset_episodes_last"]
+    assert f"master stamps 5 s {word} the slave's" in al.last["clock_offset_episodes_last"]
     assert al.diagnostics()["clock_offset_s"] == pytest.approx(offset_s, abs=0.03)
     assert all(o.state in (AlignmentState.WAITING, AlignmentState.DEGRADED) for o in outs)
     assert al.state in (AlignmentState.WAITING, AlignmentState.DEGRADED)

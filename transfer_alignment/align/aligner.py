@@ -500,9 +500,10 @@ class Aligner:
             return
         self._clock_offset_s = d
         if abs(d) > self.params["max_clock_offset_s"]:
-            reason = (f"master stamps {abs(d):.2f} s {'ahead of' if d > 0 else 'behind'} the "
-                      "slave's on arrival: a clock offset (master_clock_offset_s corrects a "
-                      "fixed one) or master data that late; master not used")
+            reason = (f"master stamps {abs(d):.0f} s {'ahead of' if d > 0 else 'behind'} the "
+                      "slave's on arrival (clock_offset_s): a clock offset "
+                      "(master_clock_offset_s corrects a fixed one) or "
+                      f"{'slave' if d > 0 else 'master'} data that late; master not used")
             if not self._offset_reason:
                 self._event("clock_offset_episodes", reason, t)
             self._offset_reason = reason
@@ -819,9 +820,16 @@ class Aligner:
 
     def _coast(self, t: float, blocked: str) -> None:
         """An epoch without update: DEGRADED with why (the master blocked, stale, absent)."""
-        latest = self._master.latest_t
-        reason = blocked or ("no master data" if latest is None else
-                             f"master data stale ({t + self._delay_s - latest:.2f} s old)")
+        buf, tm = self._master, t + self._delay_s
+        if blocked or buf.latest_t is None:
+            reason = blocked or "no master data"
+        elif tm > buf.latest_t:
+            reason = f"master data stale ({tm - buf.latest_t:.2f} s old)"
+        elif tm < buf.earliest_t:
+            reason = (f"slave data {buf.earliest_t - tm:.2f} s older than the master buffer "
+                      "(the slave late)")
+        else:
+            reason = "master data stale: a gap in the master stream longer than master_timeout_s"
         if self._state != AlignmentState.DEGRADED:
             self._event("degraded_episodes", reason, t)
         self._state = AlignmentState.DEGRADED

@@ -9,6 +9,13 @@ and the Aligner, and publishes every output of the contract for each aligner out
   ``alignment/accel_bias``, ``alignment/xi``, ``slave/odometry``, ``slave/fix`` (outputs.py),
   ``alignment/status`` at every output and ``/diagnostics`` every ``diagnostics_period_s``
   (node clock, so ``use_sim_time`` follows ``/clock``).
+- Between outputs (waiting for the master, a clock offset, a refused master, a time jump, a
+  failure), each change of the aligner's state or reason is published on ``alignment/status``
+  with the aligner's counters and the input counters, and again every
+  ``diagnostics_period_s`` (wall clock) while no output comes: then WAITING with the reason
+  "no <topics> for N s" when required inputs have been silent for ``stale_after_s`` of wall
+  time (a stopped driver or a stopped /clock, which also stops the node's sim time); every
+  status carries ``outputs_published``.
 - ``alignment/reset`` (std_srvs/Trigger): restart the alignment from the master.
 - ``shadow_filters`` (e.g. ``kf,hinf``): those filters run beside the main one on the same
   stream (align/shadow.py) and publish their estimates under ``alignment/<filter>/``.
@@ -20,8 +27,10 @@ and the Aligner, and publishes every output of the contract for each aligner out
 from __future__ import annotations
 
 import sys
+import time
 
 from nav_msgs.msg import Odometry
+from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
@@ -57,6 +66,8 @@ NODE_PARAMETERS: tuple[Param, ...] = (
 
 #: The estimate topics a shadow filter publishes under alignment/<filter>/.
 SHADOW_FIELDS = ("misalignment", "gyro_bias", "accel_bias", "xi")
+#: The inputs without which nothing is aligned.
+REQUIRED_INPUTS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX)
 
 
 class AlignmentNode(Node):
@@ -90,26 +101,46 @@ class AlignmentNode(Node):
         self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
         self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
         self.create_subscription(NavSatFix, MASTER_FIX, self._on_master_fix, sensor)
-        self.create_subscription(Imu, MASTER_IMU, self.intake.on_master_imu, sensor)
+        self.create_subscription(Imu, MASTER_IMU, self._on_master_imu, sensor)
         self.create_service(Trigger, "alignment/reset", self._on_reset)
         #: aligner outputs published so far.
         self.outputs_published = 0
+        self._status_key = (AlignmentState.WAITING, "")
+        self._outputs_at_tick = 0
+        #: wall time (monotonic s) of the latest message of each required input.
+        self._arrival = dict.fromkeys(REQUIRED_INPUTS, time.monotonic())
+        self.create_timer(v["diagnostics_period_s"], self._on_idle_tick,
+                          clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # ------------------------------------------------------------------ inputs
     def _on_slave_imu(self, msg: Imu) -> None:
+        self._arrival[SLAVE_IMU] = time.monotonic()
         outs = self.intake.on_slave_imu(msg)
         if outs:
             self._publish(outs)
+        elif (self.aligner.state, self.aligner.reason) != self._status_key:
+            self._publish_state()
 
     def _on_master_odometry(self, msg: Odometry) -> None:
+        self._arrival[MASTER_ODOMETRY] = time.monotonic()
         outs = self.intake.on_master_odometry(msg)
         if outs:
             self._publish(outs)
+        elif (self.aligner.state, self.aligner.reason) != self._status_key:
+            self._publish_state()
 
     def _on_master_fix(self, msg: NavSatFix) -> None:
+        self._arrival[MASTER_FIX] = time.monotonic()
         outs = self.intake.on_master_fix(msg)
         if outs:
             self._publish(outs)
+        elif (self.aligner.state, self.aligner.reason) != self._status_key:
+            self._publish_state()
+
+    def _on_master_imu(self, msg: Imu) -> None:
+        self.intake.on_master_imu(msg)
+        if (self.aligner.state, self.aligner.reason) != self._status_key:
+            self._publish_state()
 
     # ------------------------------------------------------------------ outputs
     def _publish(self, outs: list[AlignmentOutput]) -> None:
@@ -121,17 +152,45 @@ class AlignmentNode(Node):
             est = self.builder.estimates(out)
             for field in est._fields:
                 pubs[field].publish(getattr(est, field))
-            odom, fix, st = self.builder.solution(out, self.intake.origin,
-                                                  self.intake.values(now_s))
+            self.outputs_published += 1
+            odom, fix, st = self.builder.solution(out, self.intake.origin, {
+                **self.intake.values(now_s), "outputs_published": self.outputs_published})
             pubs["slave_odometry"].publish(odom)
             pubs["slave_fix"].publish(fix)
             self.diagnostics.update(st)
-            self.outputs_published += 1
+            self._status_key = (out.state, out.reason)
         for name, shadow_outs in self.aligner.take_shadow_outputs().items():
             for out in shadow_outs:
                 est = self.builder.estimates(out)
                 for field in SHADOW_FIELDS:
                     self._shadow_pubs[name][field].publish(getattr(est, field))
+
+    def _on_idle_tick(self) -> None:
+        """No output since the last tick: the state status again, with current counters, or
+        WAITING when required inputs have gone silent."""
+        if self.outputs_published == self._outputs_at_tick:
+            now, limit = time.monotonic(), self.parameters.values["stale_after_s"]
+            silent = [t for t, at in self._arrival.items() if limit and now - at > limit]
+            if silent:
+                longest = max(now - self._arrival[t] for t in silent)
+                self._publish_state(AlignmentState.WAITING,
+                                    f"no {', '.join(silent)} for {longest:.0f} s (wall clock)")
+            else:
+                self._publish_state()
+        self._outputs_at_tick = self.outputs_published
+
+    def _publish_state(self, state: AlignmentState | None = None, reason: str | None = None):
+        """The aligner's state, reason and counters (or the given state and reason) as a
+        status without an output."""
+        if state is None:
+            state, reason = self.aligner.state, self.aligner.reason
+        self._status_key = (state, reason)
+        now_s = self.get_clock().now().nanoseconds * 1e-9
+        self.diagnostics.update(status(
+            self.diagnostics.name, self.diagnostics.hardware_id, state,
+            {"filter": self.builder.filter_name, "reason": reason,
+             **self.aligner.diagnostics(), **self.intake.values(now_s),
+             "outputs_published": self.outputs_published}))
 
     # ------------------------------------------------------------------ control
     def _on_change(self, changes: dict) -> None:
@@ -140,10 +199,13 @@ class AlignmentNode(Node):
         self.get_logger().info("live change: " + ", ".join(f"{k} = {v}"
                                                            for k, v in changes.items()))
 
+    def destroy_node(self) -> None:
+        self.get_logger().info(f"{self.outputs_published} outputs published")
+        super().destroy_node()
+
     def _on_reset(self, request: Trigger.Request, response: Trigger.Response):
         self.intake.reset()
-        self.diagnostics.update(status(self.diagnostics.name, self.diagnostics.hardware_id,
-                                       AlignmentState.WAITING, {"reason": "reset requested"}))
+        self._publish_state()
         self.get_logger().info("alignment reset")
         response.success = True
         response.message = "alignment restarted; it starts again from the master"

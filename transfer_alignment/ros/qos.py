@@ -7,8 +7,10 @@
 - Inputs published by the project's own bridges and replay: reliable (system default,
   REP-2003's advice for drivers), keep-last 200: any subscriber matches, and reliable ones
   (recorders) lose nothing.
-- Outputs (estimates, status, slave solution, ``/diagnostics``): reliable, volatile,
-  keep-last 50 (5 s of 10 Hz estimates for a slow reader).
+- Outputs (estimates, status, slave solution, ``/diagnostics``): reliable, transient local,
+  keep-last 50 (5 s of 10 Hz estimates for a slow reader).  Transient local so that a
+  reader that matches a (re)started node late, as a recorder does with a node started again,
+  still gets its first outputs; volatile readers match as well.
 """
 from __future__ import annotations
 
@@ -36,6 +38,7 @@ def sensor_publisher_qos(depth: int = SENSOR_DEPTH) -> QoSProfile:
 
 
 def output_qos(depth: int = OUTPUT_DEPTH) -> QoSProfile:
-    """Publishers of the outputs: reliable, volatile, keep-last ``depth``."""
+    """Publishers of the outputs: reliable, transient local, keep-last ``depth``."""
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=depth,
-                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.VOLATILE)
+                      reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)

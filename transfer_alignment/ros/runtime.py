@@ -36,9 +36,15 @@ def make_executor(kind: str, context=None):
 
 
 def spin(executor, context, timeout_s: float = 0.1) -> None:
-    """Run ``executor`` until ``context`` shuts down (module docstring)."""
+    """Run ``executor`` until ``context`` shuts down (module docstring).  A RuntimeError of
+    the executor once the shutdown has begun (the EventsExecutor may fail to hand a callback
+    the message a signal cut short) ends the loop like the shutdown itself."""
     while context.ok():
-        executor.spin_once(timeout_sec=timeout_s)
+        try:
+            executor.spin_once(timeout_sec=timeout_s)
+        except RuntimeError:
+            if context.ok():
+                raise
 
 
 def run_node(make_node: Callable[[], Node], name: str,
