@@ -21,7 +21,7 @@ from transfer_alignment.ros.graph import Graph, node_command, sim_graph_params
 from transfer_alignment.ros.outputs import OUTPUT_TOPICS
 from transfer_alignment.ros.sources import MASTER
 
-RATE = 4.0
+RATE = 2.0  # slow enough that the flight outlasts three restarts on a loaded machine
 
 
 class Story:
@@ -143,7 +143,8 @@ def fault_run(ros_context, ros_env, tmp_path_factory):
         if fastdds.exists():      # the SIGKILLed bridge left its shared memory behind
             subprocess.run([str(fastdds), "shm", "clean"], env=ros_env, capture_output=True,
                            timeout=30)
-    logs = [graph.log("alignment")] + [g.log("alignment") for g in later if "alignment" in g.commands]
+    logs = [graph.log("alignment")] + [g.log("alignment") for g in later
+                                       if "alignment" in g.commands]
     published = [int(re.search(r"(\d+) outputs published", log).group(1)) for log in logs]
     yield story, recorder, codes, first_life, published
     recorder.destroy_node()

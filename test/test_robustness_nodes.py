@@ -12,16 +12,14 @@ import subprocess
 
 import pytest
 
-from test_ros_nodes import START_S, _feed, _spin_until, flight_messages
+from test_ros_nodes import START_S, _feed, _spin_until, flight_messages, sim_source
 from transfer_alignment.align.aligner import Aligner
-from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.ros import convert as C
 from transfer_alignment.ros.graph import node_command
 from transfer_alignment.ros.intake import (MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
                                            MessageIntake)
 from transfer_alignment.ros.outputs import OUTPUT_TOPICS
 from transfer_alignment.ros.sources import MASTER, ROLE_TOPICS, SLAVE, flight_geometry_params
-from test_ros_nodes import sim_source
 
 NS = "/robust_test"
 MESSAGES = flight_messages(8.0)
@@ -209,7 +207,8 @@ def test_zero_covariances_mean_unknown_and_are_accepted(rig):
 
 
 @pytest.mark.parametrize("topic, field, size", [
-    (SLAVE_IMU, "angular_velocity_covariance", 5), (MASTER_IMU, "linear_acceleration_covariance", 0),
+    (SLAVE_IMU, "angular_velocity_covariance", 5),
+    (MASTER_IMU, "linear_acceleration_covariance", 0),
     (MASTER_ODOMETRY, "pose.covariance", 35), (MASTER_ODOMETRY, "twist.covariance", 37),
 ])
 def test_wrong_array_sizes_are_refused_on_the_offline_path(topic, field, size):
@@ -247,7 +246,8 @@ def test_slave_gaps_are_bridged_or_restart_and_the_status_says_which(rig):
         tp == SLAVE_IMU and C.stamp_to_ns(m.header.stamp) in dropped | long_gap)])
     state, values = rig.status()
     assert values["slave_gaps_bridged"] == str(len(dropped - long_gap))
-    assert values["slave_gaps_restarted"] == "1" and "gap of 0.500 s" in values["slave_gaps_restarted_last"]
+    assert values["slave_gaps_restarted"] == "1"
+    assert "gap of 0.500 s" in values["slave_gaps_restarted_last"]
     assert state == "ALIGNING" and values["initialisations"] == "2"
 
 

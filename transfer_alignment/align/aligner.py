@@ -114,10 +114,6 @@ _HALF_G = 0.5 * 9.80665
 SLAVE, MASTER_NAV, MASTER_IMU = "slave_imu", "master_nav", "master_imu"
 
 
-def _finite(*arrays) -> bool:
-    return all(np.all(np.isfinite(a)) for a in arrays)
-
-
 def _floats(v, n: int) -> tuple[float, ...]:
     """An n-vector as a tuple of Python floats (the per-sample path avoids numpy calls);
     ValueError if it has another length."""
@@ -1041,7 +1037,8 @@ class Aligner:
             phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
             accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
             xi=self._xi, innovation=self._innovation, nav=nav, reason=self._reason,
-            diagnostics=self.diagnostics(), extra=self._extra(x, sd), quality=self._last_verdict.quality,
+            diagnostics=self.diagnostics(), extra=self._extra(x, sd),
+            quality=self._last_verdict.quality,
             advice=self._last_verdict.advice)
 
     def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
