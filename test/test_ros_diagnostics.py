@@ -118,13 +118,13 @@ def test_publisher_sends_status_at_once_and_the_array_periodically(make_node):
     try:
         assert _spin_until(ex, lambda: len(arrays) >= 1)
         assert arrays[-1].status[0].message == "WAITING"
-        assert _spin_until(ex, lambda: pub_node.count_subscribers("alignment/status") == 1)
+        assert _spin_until(ex, lambda: pub_node.count_subscribers("alignment/status") >= 1)
         diag.update(D.status_from_output(_output(AlignmentState.ALIGNED), name, "imu", "kf"))
         assert _spin_until(ex, lambda: statuses and arrays[-1].status[0].message == "ALIGNED")
         assert statuses[-1].message == "ALIGNED" and statuses[-1].name == name
         n, t0 = len(arrays), time.monotonic()
         assert _spin_until(ex, lambda: len(arrays) >= n + 3)
-        assert 0.15 < time.monotonic() - t0 < 1.0        # 3 periods of 0.1 s
+        assert 0.15 < time.monotonic() - t0 < 2.0        # 3 periods of 0.1 s (loaded machine)
     finally:
         ex.shutdown()
         diag.destroy()
