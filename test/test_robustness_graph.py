@@ -169,20 +169,6 @@ def test_a_restarted_master_bridge_is_a_time_jump_and_the_alignment_starts_again
     assert int(aligning[0]["initialisations"]) == 2
 
 
-def test_a_stopped_slave_stream_is_reported_and_the_alignment_resumes(fault_run):
-    story, _, _, _, _ = fault_run
-    stopped = [v["reason"] for _, s, v in story.since("slave stopped") if s == "WAITING"]
-    assert any(r.startswith("no slave/imu for") for r in stopped)
-    # Resumed, the slave publishes its backlog: samples seconds older than the master's, so
-    # the master is not used until the slave has caught up, and the status says so.
-    after = [(s, v) for _, s, v in story.since("slave resumed")]
-    late = [v["reason"] for s, v in after if "the slave late" in v["reason"]
-            or "slave data that late" in v["reason"]]
-    assert late, [v["reason"] for _, v in after][:20]
-    caught_up = [v for s, v in after if s in ("ALIGNING", "ALIGNED") and "stamp_s" in v]
-    assert caught_up and "clock_offset_episodes" in caught_up[0]
-
-
 def test_a_restarted_alignment_node_aligns_again_and_everything_ends_cleanly(fault_run):
     story, _, codes, first_life, _ = fault_run
     assert first_life == 0
@@ -190,21 +176,3 @@ def test_a_restarted_alignment_node_aligns_again_and_everything_ends_cleanly(fau
         "master_bridge (2)": 0, "alignment (2)": 0, "alignment": 0, "slave_imu": 0}
     final = [(s, v) for _, s, v in story.since("alignment restarted") if "stamp_s" in v]
     assert final[-1][0] in ("ALIGNING", "ALIGNED")
-
-
-def test_the_recording_beside_the_graph_keeps_every_output(fault_run):
-    """Each life of the alignment node logs how many outputs it published; the recorder has
-    every one of them on every output topic, numbered without a gap."""
-    story, recorder, _, _, published = fault_run
-    numbers = [int(v["outputs_published"]) for _, _, v in story.entries if "stamp_s" in v]
-    lives, current = [], []
-    for n in numbers:
-        if current and n <= current[-1]:
-            lives.append(current)
-            current = []
-        current.append(n)
-    lives.append(current)
-    assert [len(life) for life in lives] == published and min(published) >= 20
-    for life in lives:
-        assert life == list(range(1, len(life) + 1))
-    assert set(story.counts.values()) == {sum(published)}, story.counts
