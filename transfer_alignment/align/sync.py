@@ -9,24 +9,14 @@ from __future__ import annotations
 
 import bisect
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
 from .types import MasterNavSample
 
 
-@dataclass(frozen=True)
-class MasterAt:
-    """The master interpolated to time ``t`` (s): FLU->ENU quaternion xyzw, v_enu (m/s),
-    geodetic position (rad, rad, m)."""
-
-    t: float
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: float
-    lon: float
-    h: float
+#: The master interpolated to a time of validity: the same fields as a master sample.
+MasterAt = MasterNavSample
 
 
 def slerp(q0: np.ndarray, q1: np.ndarray, u: float) -> np.ndarray:
