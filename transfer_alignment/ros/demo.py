@@ -56,6 +56,7 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
     from transfer_alignment.sim import load_scenario, simulate
 
     from .graph import Graph, GraphRecorder, graph_env, node_command, sim_graph_params
+    from .runtime import spin_once
     from .sources import SimSource
 
     start_time_s = next(p.default for p in SimSource.parameters("master")
@@ -89,7 +90,8 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
         deadline = time.monotonic() + duration_s / rate + _SLACK_S
         shown = 0.0
         while recorder.latest_stamp_s < t_end - 0.15:
-            executor.spin_once(timeout_sec=0.05)
+            if not spin_once(executor, context, 0.05):
+                raise KeyboardInterrupt  # rclpy's SIGINT handler shut the context down
             exited = graph.exited()
             if exited:
                 name, rc = next(iter(exited.items()))
@@ -107,7 +109,8 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
                 sys.stderr.flush()
         end = time.monotonic() + 0.5
         while time.monotonic() < end:  # the last messages of every output topic
-            executor.spin_once(timeout_sec=0.05)
+            if not spin_once(executor, context, 0.05):
+                raise KeyboardInterrupt
         sys.stderr.write("\n")
         outputs = recorder.outputs(start_time_s)
         if not outputs:

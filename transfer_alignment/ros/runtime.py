@@ -35,16 +35,22 @@ def make_executor(kind: str, context=None):
     return SingleThreadedExecutor(context=context)
 
 
+def spin_once(executor, context, timeout_s: float) -> bool:
+    """One ``spin_once`` of ``executor``; False once ``context`` has shut down.  A RuntimeError
+    of the executor once the shutdown has begun (a signal may cut short the message the
+    executor was taking: "Unable to convert call argument") counts as the shutdown itself."""
+    try:
+        executor.spin_once(timeout_sec=timeout_s)
+    except RuntimeError:
+        if context.ok():
+            raise
+    return context.ok()
+
+
 def spin(executor, context, timeout_s: float = 0.1) -> None:
-    """Run ``executor`` until ``context`` shuts down (module docstring).  A RuntimeError of
-    the executor once the shutdown has begun (the EventsExecutor may fail to hand a callback
-    the message a signal cut short) ends the loop like the shutdown itself."""
-    while context.ok():
-        try:
-            executor.spin_once(timeout_sec=timeout_s)
-        except RuntimeError:
-            if context.ok():
-                raise
+    """Run ``executor`` until ``context`` shuts down (module docstring)."""
+    while spin_once(executor, context, timeout_s):
+        pass
 
 
 def run_node(make_node: Callable[[], Node], name: str,
