@@ -169,6 +169,20 @@ def test_a_restarted_master_bridge_is_a_time_jump_and_the_alignment_starts_again
     assert int(aligning[0]["initialisations"]) == 2
 
 
+def test_a_stopped_slave_stream_is_reported_and_the_alignment_resumes(fault_run):
+    """Stopped, the slave is reported by name; resumed, it delivers its backlog and the node
+    produces outputs again (how late the backlog is, and so whether the status passes through
+    "the slave late", depends on the machine's load: the node-level tests pin that path)."""
+    story, _, _, _, _ = fault_run
+    stopped = [v["reason"] for _, s, v in story.since("slave stopped") if s == "WAITING"]
+    assert stopped and stopped[0].startswith("no slave/imu for"), stopped
+    assert all("master" not in r.split(" for ")[0] for r in stopped)
+    resumed = [(s, v) for _, s, v in story.since("slave resumed") if "stamp_s" in v]
+    assert resumed and resumed[0][0] in ("ALIGNING", "ALIGNED")
+    before = [v for _, _, v in story.entries[:story.marks["slave stopped"]] if "stamp_s" in v]
+    assert float(resumed[0][1]["stamp_s"]) > float(before[-1]["stamp_s"])
+
+
 def test_a_restarted_alignment_node_aligns_again_and_everything_ends_cleanly(fault_run):
     story, _, codes, first_life, _ = fault_run
     assert first_life == 0
@@ -176,3 +190,22 @@ def test_a_restarted_alignment_node_aligns_again_and_everything_ends_cleanly(fau
         "master_bridge (2)": 0, "alignment (2)": 0, "alignment": 0, "slave_imu": 0}
     final = [(s, v) for _, s, v in story.since("alignment restarted") if "stamp_s" in v]
     assert final[-1][0] in ("ALIGNING", "ALIGNED")
+
+
+def test_the_recording_beside_the_graph_keeps_every_output(fault_run):
+    """Each life of the alignment node logs how many outputs it published; the recorder has
+    every one of them on every output topic, numbered without a gap (a stopping node waits for
+    its subscribers' acknowledgements: ros/runtime.flush)."""
+    story, _, _, _, published = fault_run
+    numbers = [int(v["outputs_published"]) for _, _, v in story.entries if "stamp_s" in v]
+    lives, current = [], []
+    for n in numbers:
+        if current and n <= current[-1]:
+            lives.append(current)
+            current = []
+        current.append(n)
+    lives.append(current)
+    assert [len(life) for life in lives] == published and min(published) >= 20
+    for life in lives:
+        assert life == list(range(1, len(life) + 1))
+    assert set(story.counts.values()) == {sum(published)}, story.counts

@@ -87,7 +87,8 @@ def save_truth(path: Path, flight, start_ns: int) -> BagTruth:
         mounting_rpy_rad=np.asarray(tr.mounting_rpy_rad),
         master_latency_s=float(tr.master_latency_s), align_duration_s=float(tr.align_duration_s),
         scenario=flight.scenario, seed=int(flight.seed), start_time_ns=int(start_ns))
-    np.savez_compressed(path, **{k: getattr(truth, k) for k in _TRUTH_ARRAYS}, master_latency_s=truth.master_latency_s,
+    np.savez_compressed(path, **{k: getattr(truth, k) for k in _TRUTH_ARRAYS},
+                        master_latency_s=truth.master_latency_s,
                         align_duration_s=truth.align_duration_s,
                         scenario_json=json.dumps(flight.scenario), seed=truth.seed,
                         start_time_ns=truth.start_time_ns)

@@ -6,8 +6,6 @@ the bag before the context goes.  The previous handlers come back on exit.
 """
 from __future__ import annotations
 
-import signal
-import threading
 from contextlib import contextmanager
 from typing import Iterator, Sequence
 
@@ -16,11 +14,15 @@ class RosSession:
     """``context``: the rclpy Context; ``stop``: a threading.Event set by SIGINT / SIGTERM;
     ``signal_name``: the name of the signal that set it."""
 
-    def __init__(self, context):
+    def __init__(self, context, signals):
         self.context = context
-        self.stop = threading.Event()
-        self.signal_name = ""
+        self._signals = signals
+        self.stop = signals.event
         self.nodes: list = []
+
+    @property
+    def signal_name(self) -> str:
+        return self._signals.name
 
     def node(self, name: str, **kwargs):
         """An rclpy node on this context (destroyed with the session)."""
@@ -39,22 +41,17 @@ def ros_session(ros_args: Sequence[str] = ()) -> Iterator[RosSession]:
     from rclpy.context import Context
     from rclpy.signals import SignalHandlerOptions
 
+    from transfer_alignment.ros.runtime import StopSignals
+
     context = Context()
     args = ["transfer-alignment"] + (["--ros-args", *ros_args] if ros_args else [])
     rclpy.init(args=args, context=context, signal_handler_options=SignalHandlerOptions.NO)
-    session = RosSession(context)
-
-    def on_signal(signum, _frame):
-        session.signal_name = signal.Signals(signum).name
-        session.stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield session
-    finally:
-        for s, handler in previous.items():
-            signal.signal(s, handler)
-        for node in session.nodes:
-            node.destroy_node()
-        if context.ok():
-            rclpy.shutdown(context=context)
+    with StopSignals() as signals:
+        session = RosSession(context, signals)
+        try:
+            yield session
+        finally:
+            for node in session.nodes:
+                node.destroy_node()
+            if context.ok():
+                rclpy.shutdown(context=context)

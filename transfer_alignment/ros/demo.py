@@ -51,12 +51,13 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
     """The demo (module docstring); the exit code."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
+    from rclpy.signals import SignalHandlerOptions
 
     from transfer_alignment.eval.run import estimate_table
     from transfer_alignment.sim import load_scenario, simulate
 
     from .graph import Graph, GraphRecorder, graph_env, node_command, sim_graph_params
-    from .runtime import spin_once
+    from .runtime import StopSignals, spin_once
     from .sources import SimSource
 
     start_time_s = next(p.default for p in SimSource.parameters("master")
@@ -82,35 +83,36 @@ def run_demo(scenario: str = "short", seed: int | None = None, rate: float = 5.0
     try:
         graph.start()
         context = rclpy.Context()
-        rclpy.init(context=context, args=[])
+        rclpy.init(context=context, args=[], signal_handler_options=SignalHandlerOptions.NO)
         recorder = GraphRecorder("demo_recorder", context=context)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(recorder)
-        t_end = start_time_s + float(flight.slave.t[-1])
-        deadline = time.monotonic() + duration_s / rate + _SLACK_S
-        shown = 0.0
-        while recorder.latest_stamp_s < t_end - 0.15:
-            if not spin_once(executor, context, 0.05):
-                raise KeyboardInterrupt  # rclpy's SIGINT handler shut the context down
-            exited = graph.exited()
-            if exited:
-                name, rc = next(iter(exited.items()))
-                print(f"\nerror: node {name} ended with code {rc}:\n{graph.log(name)[-2000:]}",
-                      file=sys.stderr)
-                return 2 if rc == 2 else 1
-            if time.monotonic() > deadline:
-                print("\nerror: the flight did not finish in time", file=sys.stderr)
-                return 1
-            if time.monotonic() - shown > 0.5 and recorder.latest_status is not None:
-                shown = time.monotonic()
-                t = recorder.latest_stamp_s - start_time_s
-                sys.stderr.write(_progress(recorder.status_values(), max(t, 0.0), duration_s,
-                                           recorder.latest_status.message))
-                sys.stderr.flush()
-        end = time.monotonic() + 0.5
-        while time.monotonic() < end:  # the last messages of every output topic
-            if not spin_once(executor, context, 0.05):
-                raise KeyboardInterrupt
+        with StopSignals() as stop:  # Ctrl-C ends the loop, not a callback
+            t_end = start_time_s + float(flight.slave.t[-1])
+            deadline = time.monotonic() + duration_s / rate + _SLACK_S
+            shown = 0.0
+            while recorder.latest_stamp_s < t_end - 0.15:
+                if not spin_once(executor, context, 0.05) or stop.event.is_set():
+                    raise KeyboardInterrupt
+                exited = graph.exited()
+                if exited:
+                    name, rc = next(iter(exited.items()))
+                    print(f"\nerror: node {name} ended with code {rc}:\n"
+                          f"{graph.log(name)[-2000:]}", file=sys.stderr)
+                    return 2 if rc == 2 else 1
+                if time.monotonic() > deadline:
+                    print("\nerror: the flight did not finish in time", file=sys.stderr)
+                    return 1
+                if time.monotonic() - shown > 0.5 and recorder.latest_status is not None:
+                    shown = time.monotonic()
+                    t = recorder.latest_stamp_s - start_time_s
+                    sys.stderr.write(_progress(recorder.status_values(), max(t, 0.0), duration_s,
+                                               recorder.latest_status.message))
+                    sys.stderr.flush()
+            end = time.monotonic() + 0.5
+            while time.monotonic() < end:  # the last messages of every output topic
+                if not spin_once(executor, context, 0.05) or stop.event.is_set():
+                    raise KeyboardInterrupt
         sys.stderr.write("\n")
         outputs = recorder.outputs(start_time_s)
         if not outputs:
