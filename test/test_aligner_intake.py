@@ -74,6 +74,30 @@ def test_estimates_do_not_depend_on_how_the_streams_interleave():
             np.testing.assert_array_equal(a.gyro_bias_flu, b.gyro_bias_flu)
 
 
+def test_the_lever_arm_rate_does_not_depend_on_when_the_master_imu_arrives():
+    """With a lever arm, the velocity reference takes the master's body rate (w x r): the rate
+    sample of the epoch's stamp, so the outputs are bit-identical whether master/imu comes
+    before the navigation of the same stamp, after it, or 30 ms late."""
+    slave, master = stationary_events(12.0)
+    specific_force = tuple(C_FLU.T @ np.array([0.0, 0.0, earth.gravity(LAT, H)]))
+    imu = [("master_imu", ImuSample(m.t, (0.02 * math.sin(3.0 * m.t), 0.01, -0.03 *
+                                          math.cos(2.0 * m.t)), specific_force))
+           for _, m in master]
+    params = {"lever_arm_m": [1.5, -6.0, 0.3]}
+    nav_first = Aligner(params).run(merged(slave, master + imu))
+    imu_first = Aligner(params).run(merged(slave, imu + master))
+    imu_late = Aligner(params).run(_delayed(merged(slave, master), imu, 0.03))
+    without = Aligner(params).run(merged(slave, master))
+    assert len(nav_first) == len(imu_first) == len(imu_late) > 100
+    for a, b, c in zip(nav_first, imu_first, imu_late):
+        assert a.t == b.t == c.t
+        for name in ("phi_enu", "gyro_bias_flu", "innovation"):
+            np.testing.assert_array_equal(getattr(a, name), getattr(b, name))
+            np.testing.assert_array_equal(getattr(a, name), getattr(c, name))
+    # ... and the master's rate is used: without it the velocity innovation differs.
+    assert not np.array_equal(nav_first[-1].innovation, without[-1].innovation)
+
+
 def test_stale_master_degrades_then_recovers():
     slave, master = stationary_events(30.0)
     master = [m for m in master if not 110.0 < m[1].t < 115.0]

@@ -200,25 +200,9 @@ OUTPUTS = ["alignment/misalignment", "alignment/gyro_bias", "alignment/accel_bia
            "alignment/xi", "alignment/status", "slave/odometry", "slave/fix"]
 
 
-def without_master_imu(src, dst):
-    """``src`` without /master/imu: the aligner takes the latest master rate it received for
-    the lever-arm term, so at equal stamps the order in which master/imu and master/odometry
-    reach two subscriptions would matter; without it the estimates depend on stamps only."""
-    from transfer_alignment.ros.qos import sensor_publisher_qos
-
-    with io.open_bag(src) as reader, io.BagWriter(dst) as writer:
-        types = io.topic_types(reader)
-        keep = [t for t in types if t != "/master/imu"]
-        conns = {t: writer.add_topic(t, types[t], sensor_publisher_qos()) for t in keep}
-        for topic, log_ns, raw in io.messages(reader, keep):
-            writer.write_raw(conns[topic], log_ns, raw)
-    return dst
-
-
 def test_replay_through_the_live_node_gives_align_bags_estimates(flight_bag, tmp_path,
                                                                 ros_env, procs):
     params_file = flight_bag / make.PARAMS_FILE
-    flight_bag = without_master_imu(flight_bag, tmp_path / "inputs")
     node = procs([sys.executable, "-m", "transfer_alignment.ros.alignment_node", "--ros-args",
                   "--params-file", params_file], ros_env)
     out = tmp_path / "live"

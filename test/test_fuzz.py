@@ -322,7 +322,7 @@ def test_the_aligner_never_raises_and_never_emits_a_non_finite_number(config, op
         elif entry[1] == "master_nav":
             outs += al.add_master_nav(entry[2])
         else:
-            al.add_master_imu(entry[2])
+            outs += al.add_master_imu(entry[2])
     outs += al.flush()
     for out in outs:
         assert all_finite(out), out

@@ -46,7 +46,7 @@ def feed(aligner, events):
         elif kind == "master_nav":
             outs += aligner.add_master_nav(sample)
         else:
-            aligner.add_master_imu(sample)
+            outs += aligner.add_master_imu(sample)
     return outs
 
 

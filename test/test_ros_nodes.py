@@ -165,7 +165,7 @@ def flight_messages(duration_s: float) -> list[tuple[str, object]]:
 def _feed(node, messages):
     """Give each message to the node's subscription callbacks in order (no DDS)."""
     handler = {SLAVE_IMU: node._on_slave_imu, MASTER_ODOMETRY: node._on_master_odometry,
-               MASTER_FIX: node._on_master_fix, MASTER_IMU: node.intake.on_master_imu}
+               MASTER_FIX: node._on_master_fix, MASTER_IMU: node._on_master_imu}
     for topic, msg in messages:
         handler[topic](msg)
 

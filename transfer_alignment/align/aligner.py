@@ -9,9 +9,11 @@ and, while aligning and the master covers the epoch, form the measurement
 arm and latency compensated) and update the chosen filter.
 
 Time order: slave samples wait in a queue until the master buffer covers their stamp (or the
-master is older than ``master_timeout_s``, then the filter coasts), so the estimates depend only
-on the stamps and the per-topic order of the messages, never on how the two streams interleave
-on arrival: the live node and the offline bag command give the same numbers.
+master is older than ``master_timeout_s``, then the filter coasts), and, while a master IMU
+stream is coming, until it covers their stamp too (or is older than ``master_timeout_s``); the
+lever-arm term takes the master rate sample whose interval holds the epoch.  So the estimates
+depend only on the stamps and the per-topic order of the messages, never on how the streams
+interleave on arrival: the live node and the offline bag command give the same numbers.
 
 Corrections ("-CP", the paper's three methods):
 - ``feedback``: after every update the attitude, velocity and position estimates correct the
@@ -108,6 +110,8 @@ DEG_H = DEG / 3600.0
 _WAIT_QUEUE_S = 2.0
 #: A slave interval longer than this multiple of the running mean interval is a bridged gap.
 _GAP_FACTOR = 1.8
+#: Master IMU rate samples kept for the lever-arm term, s of master time.
+_GYRO_HISTORY_S = 2.0
 #: The gravity-direction checks decide only beyond +-half of standard gravity, m/s^2.
 _HALF_G = 0.5 * 9.80665
 #: The input streams, as named in the counters.
@@ -178,8 +182,7 @@ class Aligner:
 
     ``params``: overrides of align/params.py (validated; ParameterError names a bad one).
     Feed it with :meth:`add_slave_imu`, :meth:`add_master_nav` and optionally
-    :meth:`add_master_imu`; each returns the outputs of the epochs it completed (none for the
-    master IMU). :attr:`state`, :attr:`reason` and :meth:`diagnostics` tell where it stands
+    :meth:`add_master_imu`; each returns the outputs of the epochs it completed. :attr:`state`, :attr:`reason` and :meth:`diagnostics` tell where it stands
     between outputs (before the first one, after a restart).
     """
 
@@ -205,7 +208,8 @@ class Aligner:
         self._jump_runs: dict[str, list[float]] = {}
         #: stream -> its latest stamp when the other stream jumped back: the same jump expected.
         self._jump_expect: dict[str, float] = {}
-        self._master_gyro_flu: np.ndarray | None = None
+        #: (time of validity s, body rate FLU rad/s) of the latest master IMU samples.
+        self._master_gyro: deque[tuple[float, tuple[float, float, float]]] = deque()
         self._last_master_q: tuple[float, float, float, float] | None = None
         # Clock offset: master stamp minus latest slave stamp at the master's arrival.
         self._clock_offset_s: float | None = None
@@ -300,37 +304,47 @@ class Aligner:
         self._measure_clock_offset(t)
         return outs + self._drain()
 
-    def add_master_imu(self, s: ImuSample) -> None:
+    def add_master_imu(self, s: ImuSample) -> list[AlignmentOutput]:
         """Master body rate and specific force (FLU): the rate for the lever-arm velocity term,
-        the specific force for the gravity-direction check."""
+        the specific force for the gravity-direction check; the outputs of the slave samples
+        that waited for its rate."""
         try:
             t = float(s.t)
             g, a = _floats(s.gyro_flu, 3), _floats(s.accel_flu, 3)
         except (TypeError, ValueError):
             self._reject(MASTER_IMU, "bad_size", "wrong array size or type")
-            return
+            return []
         if not math.isfinite(t + g[0] + g[1] + g[2] + a[0] + a[1] + a[2]):
             self._reject(MASTER_IMU, "non_finite", f"non-finite value at stamp {t}")
-            return
+            return []
         if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2] > self._w2_max
                 or a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > self._f2_max):
             self._reject(MASTER_IMU, "implausible", _imu_magnitudes(t, g, a))
-            return
+            return []
         last = self._last_master_imu_t
         ahead = self.params["master_timeout_s"]
         if last is not None and not last < t <= last + ahead:
             jump = self._time_check(MASTER_IMU, t, last, ahead, self._last_master_t)
             if jump is None:
-                return
+                return []
             if jump == "back":
                 # The gravity check starts over; the master navigation decides the reset.
                 self._mf_t0 = None
+                self._master_gyro.clear()
         elif self._jump_runs:
             self._jump_runs.pop(MASTER_IMU, None)
         self._last_master_imu_t = t
         self._count("master_imu_received")
-        self._master_gyro_flu = None if self._master_frame_reason else np.array(g)
+        hist = self._master_gyro
+        if self._master_frame_reason:
+            hist.clear()
+        else:
+            t_valid = t - self._master.latency_s
+            hist.append((t_valid, g))
+            while t_valid - hist[0][0] > _GYRO_HISTORY_S:
+                hist.popleft()
         self._check_master_gravity(t, a)
+        return self._drain()
 
     def flush(self) -> list[AlignmentOutput]:
         """Process every queued slave sample (end of a recording: no more master will come)."""
@@ -348,7 +362,7 @@ class Aligner:
             elif kind == "master_nav":
                 outs += self.add_master_nav(sample)
             elif kind == "master_imu":
-                self.add_master_imu(sample)
+                outs += self.add_master_imu(sample)
             else:
                 raise ValueError(f"unknown event kind {kind!r}")
         return outs + self.flush()
@@ -535,7 +549,7 @@ class Aligner:
                 self._event("master_frame_faults", reason, t)
                 self._master_frame_reason = reason
                 self._master.clear()
-                self._master_gyro_flu = None
+                self._master_gyro.clear()
                 self._restart(reason, AlignmentState.WAITING)
         elif up > _HALF_G:
             self._master_frame_reason = ""
@@ -594,10 +608,27 @@ class Aligner:
                                     + "; waiting for master navigation data")
                 break
             if t <= latest or t - latest > timeout:
+                gyro = self._master_gyro
+                if gyro and 0.0 < t - gyro[-1][0] <= timeout:
+                    break  # the master rate of this stamp is still on its way
                 outs += self._process(self._pending.popleft())
             else:
                 break
         return outs
+
+    def _master_gyro_at(self, t: float) -> tuple[float, float, float] | None:
+        """Master body rate (FLU rad/s) over the master IMU interval that holds master time
+        ``t`` (s): the first sample valid at or after ``t`` (a rate sample is the mean over the
+        interval before its stamp), unless it is more than ``master_timeout_s`` later (a gap);
+        None without one (no master IMU, stale, or a gap)."""
+        later = None
+        for t_k, g in reversed(self._master_gyro):
+            if t_k < t:
+                break
+            later = (t_k, g)
+        if later is None or later[0] - t > self.params["master_timeout_s"]:
+            return None
+        return later[1]
 
     def _initialise(self, s: ImuSample, m: MasterAt) -> None:
         """Start the slave strapdown from the master at the slave stamp."""
@@ -923,7 +954,8 @@ class Aligner:
         sins = self._sins
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
-        gyro_m_flu = (self._master_gyro_flu if self._master_gyro_flu is not None
+        gyro_m = self._master_gyro_at(t + self._delay_s)
+        gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
                       else self._mounting_flu() @ gyro_s_flu)
         v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())

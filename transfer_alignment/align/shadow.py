@@ -49,10 +49,8 @@ class SideBySide:
     def add_master_nav(self, sample) -> list[AlignmentOutput]:
         return self._fan("add_master_nav", sample)
 
-    def add_master_imu(self, sample) -> None:
-        self.main.add_master_imu(sample)
-        for aligner in self.shadows.values():
-            aligner.add_master_imu(sample)
+    def add_master_imu(self, sample) -> list[AlignmentOutput]:
+        return self._fan("add_master_imu", sample)
 
     def flush(self) -> list[AlignmentOutput]:
         for name, aligner in self.shadows.items():

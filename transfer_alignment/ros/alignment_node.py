@@ -138,8 +138,10 @@ class AlignmentNode(Node):
             self._publish_state()
 
     def _on_master_imu(self, msg: Imu) -> None:
-        self.intake.on_master_imu(msg)
-        if (self.aligner.state, self.aligner.reason) != self._status_key:
+        outs = self.intake.on_master_imu(msg)
+        if outs:
+            self._publish(outs)
+        elif (self.aligner.state, self.aligner.reason) != self._status_key:
             self._publish_state()
 
     # ------------------------------------------------------------------ outputs

@@ -125,7 +125,7 @@ class MessageIntake:
         return self._pair(MASTER_FIX, msg, reason)
 
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
-        """One sensor_msgs/Imu of the master (body rate for the lever-arm term); no outputs."""
+        """One sensor_msgs/Imu of the master (body rate for the lever-arm term)."""
         p = self.params
         reason = (C.check_imu(msg)
                   or _frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id,
@@ -135,9 +135,8 @@ class MessageIntake:
             return []
         self._arrived(MASTER_IMU, C.stamp_to_ns(msg.header.stamp))
         sample = C.imu_from_msg(msg, frd=p["master_ned"])
-        self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
-                        self.aligner.add_master_imu, sample)
-        return []
+        return self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
+                               self.aligner.add_master_imu, sample)[0]
 
     def flush(self) -> list[AlignmentOutput]:
         """End of input (a recording): the aligner processes what it still holds."""
