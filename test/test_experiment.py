@@ -172,6 +172,52 @@ def test_metrics_of_hand_made_outputs_give_the_known_errors():
     assert xi.fraction_at_min == pytest.approx(1 / 3) and xi.fraction_at_max == 0.0
 
 
+def test_extra_estimate_errors_of_a_hand_made_output_are_the_errors_put_in():
+    """The mounting estimate is relative to the configured mounting and its error is the
+    rotation from the true slave-to-master rotation to the estimated one (slave axes); the
+    flexure is compared at the output's stamp."""
+    truth = _truth()
+    conf_rpy, true_rpy = [0.1, -0.2, 0.5], [0.3, 0.1, -0.4]
+    # Roll, pitch, yaw applied yaw first about z, then y, then x (the aligner's convention).
+    C_conf, C_true = (Rotation.from_euler("ZYX", np.radians(rpy[::-1])).as_matrix()
+                      for rpy in (conf_rpy, true_rpy))
+    delta = np.array([1.0, -2.0, 0.5]) * ARCMIN
+    mu = Rotation.from_matrix(C_conf.T @ C_true @ Rotation.from_rotvec(delta).as_matrix())
+    flexure = np.outer(np.arange(11), [1.0, -1.0, 2.0]) * ARCMIN
+    truth = SimpleNamespace(**vars(truth), C_mount_flu=C_true, flexure_flu=flexure,
+                            master_latency_s=0.05, lever_arm_m=np.array([1.5, -6.0, 0.3]))
+    out = _output(30.0, AlignmentState.FREE_INERTIAL, truth)
+    out.extra.update({"mounting_rad_flu": (mu.as_rotvec(), np.ones(3)),
+                      "flexure_rad_flu": (flexure[3] + [0.2 * ARCMIN, 0.0, 0.0], np.ones(3)),
+                      "master_latency_s": (0.052, 1e-3),
+                      "lever_arm_m": (np.array([1.51, -6.02, 0.33]), np.ones(3))})
+    errors = metrics.extra_errors(out, truth, conf_rpy)
+    np.testing.assert_allclose(errors["mounting"], [1.0, -2.0, 0.5], atol=1e-9)
+    np.testing.assert_allclose(errors["flexure"], [0.2, 0.0, 0.0], atol=1e-9)
+    np.testing.assert_allclose(errors["master_latency"], [2.0], atol=1e-9)
+    np.testing.assert_allclose(errors["lever_arm"], [0.01, -0.02, 0.03], atol=1e-12)
+    assert metrics.extra_errors(_output(30.0, AlignmentState.ALIGNED, truth), truth,
+                                conf_rpy) == {}
+
+
+def test_a_model_option_gets_its_own_columns_and_table(tmp_path):
+    results, info = X.run_experiment(X.Config(
+        scenario="short", groups=1, methods=("Kalman-CP", X.ORACLE), align_s=30.0, free_s=5.0,
+        overrides={"model": "mount15"}, jobs=1), progress=False)
+    kalman = next(r for r in results if r.method == "Kalman-CP")
+    assert set(kalman.extra_error) == {"mounting"}
+    # The installation is known exactly: the mounting estimate stays near zero error.
+    assert max(abs(v) for v in kalman.extra_error["mounting"]) < 1.0
+    X.write_outputs(results, info, str(tmp_path), figures=False)
+    with open(tmp_path / "runs.csv", newline="") as f:
+        rows = {r["method"]: r for r in csv.DictReader(f)}
+    assert float(rows["Kalman-CP"]["mounting_error_z_arcmin"]) == pytest.approx(
+        kalman.extra_error["mounting"][2])
+    assert rows[X.ORACLE]["mounting_error_z_arcmin"] == ""
+    table = (tmp_path / "tables.txt").read_text()
+    assert "Model options" in table and "mounting err arcmin" in table
+
+
 def test_summary_gives_mean_and_range_per_method():
     def run(method, pos, att, gyro, aligned):
         return SimpleNamespace(method=method, position_error={"total": pos},

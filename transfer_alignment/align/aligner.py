@@ -158,6 +158,13 @@ def _nav_finite(sins: Strapdown) -> bool:
     return math.isfinite(sins.lat + sins.lon + sins.h + float(v @ v) + float(q @ q))
 
 
+def mounting_dcm_flu(mounting_rpy_deg) -> np.ndarray:
+    """C from slave body to master body (FLU) of a ``mounting_rpy_deg`` (roll, pitch, yaw, deg,
+    applied yaw first about the master's z, then y, then x)."""
+    r, pch, y = (np.asarray(mounting_rpy_deg, dtype=float) * DEG).tolist()
+    return Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+
+
 def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,
                 lever_arm_m: np.ndarray):
     """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm r
@@ -189,8 +196,7 @@ class Aligner:
     def __init__(self, params: dict | None = None):
         self.params = p = P.validate(params or {})
         self._layout = aug.layout(p["model"], p["estimate_delay"], p["estimate_lever_arm"])
-        r, pch, y = (np.asarray(p["mounting_rpy_deg"]) * DEG).tolist()
-        self._C_mount_configured_flu = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+        self._C_mount_configured_flu = mounting_dcm_flu(p["mounting_rpy_deg"])
         self._lever_arm_configured_m = np.asarray(p["lever_arm_m"], dtype=float)
         #: event and rejection counts (module docstring: Robustness).
         self.counters: dict[str, int] = {}

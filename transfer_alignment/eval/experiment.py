@@ -91,7 +91,9 @@ class RunResult:
     ``attitude_error_arcmin`` (ENU), ``gyro_bias_error_deg_h`` (FLU x, y, z) and
     ``accel_bias_error_mg`` (FLU x, y) at the end of alignment (estimate minus truth);
     ``time_to_aligned_s``: first ALIGNED output from the start of alignment (None: never);
-    ``xi``: :class:`metrics.XiStatistics` as a dict (None for the oracle); ``counters``: the
+    ``xi``: :class:`metrics.XiStatistics` as a dict (None for the oracle); ``extra_error``:
+    the model options' extra estimate errors at the end of alignment (metrics.extra_errors:
+    {name with unit: values}, empty for the paper's model); ``counters``: the
     aligner's counters at the end; ``true_*``: the slave's constant biases; ``params``: the
     aligner parameters that differ from the defaults; ``note``: what went wrong ('' if
     nothing: a restart of the alignment, or why the metrics are NaN); ``series``: figure data
@@ -114,6 +116,7 @@ class RunResult:
     params: dict = field(default_factory=dict)
     note: str = ""
     series: Series | None = None
+    extra_error: dict = field(default_factory=dict)
 
     def summary(self) -> dict:
         """Everything but the series, JSON-ready."""
@@ -275,7 +278,9 @@ def run_aligner(flight, method: str, align_s: float, free_s: float,
         time_to_aligned_s=None if t_aligned is None else round(t_aligned - t0, 6),
         xi=asdict(xi), counters=dict(outputs[-1].diagnostics),
         true_gyro_bias_deg_h=gyro_true, true_accel_bias_mg=accel_true,
-        params=_non_default(params), note=note, series=series)
+        params=_non_default(params), note=note, series=series,
+        extra_error=metrics.extra_errors(outputs[k_end], flight.truth,
+                                         params["mounting_rpy_deg"]))
 
 
 def _failed(flight, method: str, align_s: float, free_s: float, params: dict,
@@ -454,6 +459,10 @@ def _csv_row(r: RunResult) -> dict:
         row[f"xi_{k}"] = "" if v is None or (isinstance(v, float) and not math.isfinite(v)) else v
     for k in ("positivity_failures", "compensations", "fallbacks"):
         row[k] = counts.get(k, "")
+    for name, values in r.extra_error.items():
+        unit = metrics.EXTRA_UNITS[name]
+        for ax, v in zip("xyz" if len(values) == 3 else [""], values):
+            row[f"{name}_error_{ax + '_' if ax else ''}{unit}"] = v
     return row
 
 
@@ -480,8 +489,9 @@ def write_outputs(results: list[RunResult], info: dict, out_dir: str,
     with open(paths["json"][0], "w", encoding="utf-8") as f:
         json.dump(_jsonable(doc), f, indent=1, allow_nan=False)
     rows = [_csv_row(r) for r in results]
+    columns = list(dict.fromkeys(k for row in rows for k in row))  # extras: some methods only
     with open(paths["csv"][0], "w", newline="", encoding="utf-8") as f:
-        w = csv.DictWriter(f, fieldnames=list(rows[0]))
+        w = csv.DictWriter(f, fieldnames=columns, restval="")
         w.writeheader()
         w.writerows(rows)
     with open(paths["text"][0], "w", encoding="utf-8") as f:

@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from transfer_alignment.align.aligner import mounting_dcm_flu
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 from transfer_alignment.filters import COUNT_KEYS
 from transfer_alignment.nav import attitude as att
@@ -70,6 +71,42 @@ def run_errors(outputs: list[AlignmentOutput], truth) -> RunErrors:
     accel[:, 2] = 0.0  # the model does not estimate the vertical accelerometer
     return RunErrors(t, attitude, velocity, position, gyro, accel,
                      np.array([o.state.value for o in outputs]))
+
+
+#: Extra estimate of the model options -> (the quantity its error is named by in
+#: :func:`extra_errors`, the unit's name, the unit in SI).
+EXTRA_ERRORS = {"mounting_rad_flu": ("mounting", "arcmin", math.pi / 180.0 / 60.0),
+                "flexure_rad_flu": ("flexure", "arcmin", math.pi / 180.0 / 60.0),
+                "master_latency_s": ("master_latency", "ms", 1e-3),
+                "lever_arm_m": ("lever_arm", "m", 1.0)}
+#: Quantity of :func:`extra_errors` -> the name of its unit.
+EXTRA_UNITS = {quantity: unit for quantity, unit, _ in EXTRA_ERRORS.values()}
+
+
+def extra_errors(out: AlignmentOutput, truth, mounting_rpy_deg) -> dict[str, list[float]]:
+    """Errors (estimate minus truth) of the model options' extra estimates in ``out``,
+    {quantity: values in :data:`EXTRA_UNITS`}: the mounting (rotation vector of the true slave-to-master
+    rotation to the estimated one, FLU, from the configured ``mounting_rpy_deg``), the flexure
+    angles at the output's stamp (FLU), the master latency and the lever arm (master body
+    FLU).  Only the estimates ``out`` carries."""
+    errors: dict[str, list[float]] = {}
+    for key, (name, _, unit) in EXTRA_ERRORS.items():
+        if key not in out.extra:
+            continue
+        value = np.atleast_1d(np.asarray(out.extra[key][0], dtype=float))
+        if key == "mounting_rad_flu":
+            C_est = mounting_dcm_flu(mounting_rpy_deg) @ att.dcm_from_rotvec(value)
+            err = att.rotvec_from_dcm(np.asarray(truth.C_mount_flu).T @ C_est)
+        elif key == "flexure_rad_flu":
+            flex = getattr(truth, "flexure_flu", None)
+            i = min(int(np.searchsorted(truth.t, out.t - 1e-9)), len(truth.t) - 1)
+            err = value - (np.zeros(3) if flex is None else np.asarray(flex)[i])
+        elif key == "master_latency_s":
+            err = value - float(truth.master_latency_s)
+        else:
+            err = value - np.asarray(truth.lever_arm_m, dtype=float)
+        errors[name] = (np.atleast_1d(err) / unit).tolist()
+    return errors
 
 
 @dataclass

@@ -154,6 +154,29 @@ def end_of_alignment_table(results, group: int = 1) -> str:
         f"End of alignment, group {group}: estimate errors (attitude arcmin ENU; biases FLU)")
 
 
+def extra_states_table(results) -> str:
+    """Per method with a model option's extra states: mean [min, max] over the groups of the
+    worst axis of each extra estimate's error at the end of alignment (metrics.extra_errors);
+    '' when no run has any."""
+    quantities = list(dict.fromkeys(q for r in results for q in r.extra_error))
+    if not quantities:
+        return ""
+    rows = []
+    for m in _methods(results):
+        runs = [r for r in results if r.method == m and r.extra_error]
+        if not runs:
+            continue
+        row = [m]
+        for q in quantities:
+            worst = [max(abs(v) for v in r.extra_error[q]) for r in runs if q in r.extra_error]
+            row.append(_mean_range({"mean": sum(worst) / len(worst), "min": min(worst),
+                                    "max": max(worst)}, 3) if worst else None)
+        rows.append(row)
+    return format_table(["method", *[f"{q} err {metrics.EXTRA_UNITS[q]}" for q in quantities]],
+                        rows, "Model options: extra estimate errors at the end of alignment "
+                        "(worst axis), mean [min, max] over the groups")
+
+
 def notes(results) -> str:
     """The runs with a note (restart, failure), one per line; '' if none."""
     lines = [f"group {r.group} {r.method}: {r.note}" for r in results if r.note]
@@ -164,5 +187,5 @@ def all_tables(results) -> str:
     """Every table, separated by blank lines, and the notes."""
     parts = [free_inertial_table(results, "velocity"), free_inertial_table(results, "position"),
              groups_table(results), end_of_alignment_table(results), summary_table(results),
-             notes(results)]
+             extra_states_table(results), notes(results)]
     return "\n\n".join(p for p in parts if p)
