@@ -11,7 +11,8 @@ import time
 import numpy as np
 import pytest
 
-from transfer_alignment.bag import align, io, make
+from test_bag_roundtrip import read_back
+from transfer_alignment.bag import align, make
 
 SCENARIO = {"extends": "short", "duration_s": 10.0, "align_duration_s": 8.0}
 CLI = [sys.executable, "-m", "transfer_alignment.cli"]
@@ -74,16 +75,6 @@ def flight_bag(tmp_path_factory):
     return bag
 
 
-def read_bag(path):
-    ts = io.typestore()
-    out = {}
-    with io.open_bag(path) as reader:
-        types = io.topic_types(reader)
-        for topic, log_ns, raw in io.messages(reader):
-            out.setdefault(topic, []).append((log_ns, ts.deserialize_cdr(raw, types[topic])))
-    return out
-
-
 def spin_while(node, ros_context, proc, extra_s=0.5):
     from rclpy.executors import SingleThreadedExecutor
 
@@ -123,7 +114,7 @@ def test_replay_paces_by_recorded_time_and_publishes_the_clock(flight_bag, make_
     spin_while(node, ros_context, replay)
     assert replay.stop() == 0, "\n".join(replay.lines)
 
-    recorded = [log for log, _ in read_bag(flight_bag)["/slave/imu"]]
+    recorded = [log for log, _ in read_back(flight_bag)["/slave/imu"]]
     start_ns = recorded[0] + round(offset_s * NS)
     expected = [t for t in recorded if t >= start_ns]
     assert [s for _, s in imu] == expected        # --topics, --start-offset, nothing lost
@@ -150,7 +141,7 @@ def test_loop_plays_again_until_interrupted(flight_bag, make_node, ros_context, 
     stamps = []
     node.create_subscription(NavSatFix, "/ins/fix", lambda m: stamps.append(stamp_ns(m)),
                              QoSProfile(depth=5000, reliability=ReliabilityPolicy.RELIABLE))
-    n_bag = len(read_bag(flight_bag)["/master/fix"])
+    n_bag = len(read_back(flight_bag)["/master/fix"])
     replay = procs(CLI + ["replay", flight_bag, "--rate", 20, "--loop", "--topics",
                           "/master/fix", "--remap", "/master/fix:=/ins/fix",
                           "--wait-for-subscribers"], ros_env)
@@ -180,7 +171,7 @@ def test_record_keeps_every_message_when_stopped_by_sigterm(flight_bag, tmp_path
     time.sleep(0.5)
     assert record.stop(signal.SIGTERM) == 0, "\n".join(record.lines)
     assert any("stopped by SIGTERM" in line for line in record.lines)
-    source, recorded = read_bag(flight_bag), read_bag(out)
+    source, recorded = read_back(flight_bag), read_back(out)
     assert sorted(recorded) == sorted(source)
     for topic in source:
         assert len(recorded[topic]) == len(source[topic]), topic
@@ -217,8 +208,8 @@ def test_replay_through_the_live_node_gives_align_bags_estimates(flight_bag, tmp
 
     params, node_params, _ = align.load_parameters(str(params_file), {})
     offline = align.align_bag(flight_bag, tmp_path / "offline", params, node_params)
-    live = read_bag(out)
-    written = read_bag(tmp_path / "offline")
+    live = read_back(out)
+    written = read_back(tmp_path / "offline")
     by_stamp = {topic: {stamp_ns(msg): msg for _, msg in written["/" + topic]}
                 for topic in ("alignment/misalignment", "alignment/gyro_bias",
                               "alignment/accel_bias", "slave/fix")}

@@ -55,7 +55,7 @@ def _fix(lat_deg=45.5, lon_deg=-73.6, alt=120.0, stamp=Time(sec=100, nanosec=5_0
     return f
 
 
-def _C_frd_ned(heading, pitch, roll):
+def C_frd_ned(heading, pitch, roll):
     """Aerospace 3-2-1 Euler angles (heading clockwise from north, pitch nose up, roll right
     wing down) -> C body FRD -> NED = Rz(heading) Ry(pitch) Rx(roll)."""
     ch, sh, cp, sp, cr, sr = (math.cos(heading), math.sin(heading), math.cos(pitch),
@@ -66,7 +66,7 @@ def _C_frd_ned(heading, pitch, roll):
     return Rz @ Ry @ Rx
 
 
-def _C_flu_enu(heading, pitch, roll):
+def C_flu_enu(heading, pitch, roll):
     """The same physical attitude in the project's convention: ENU, paper Euler angles (yaw
     counter-clockwise = -heading) on RFU, relabelled to FLU."""
     return att.dcm_flu_from_rfu(att.dcm_from_euler(pitch, roll, -heading))
@@ -127,7 +127,7 @@ def test_imu_covariances_filled_from_arrays_and_sizes_checked():
 def test_body_twist_rotated_into_enu_for_a_climbing_north_west_heading():
     # Heading 330 deg (north-west by 30 deg), pitch 10 deg, flying 10 m/s along its nose.
     heading, pitch = -30.0 * DEG, 10.0 * DEG
-    q = att.quat_from_dcm(_C_flu_enu(heading, pitch, 5.0 * DEG))
+    q = att.quat_from_dcm(C_flu_enu(heading, pitch, 5.0 * DEG))
     m = C.master_nav_from_msgs(_odometry(q, [10.0, 0.0, 0.0]), _fix())
     expected = 10.0 * np.array([math.cos(pitch) * math.sin(heading),
                                 math.cos(pitch) * math.cos(heading), math.sin(pitch)])
@@ -139,11 +139,11 @@ def test_ned_frd_driver_attitude_and_velocity_match_aerospace_euler_construction
     for _ in range(20):
         heading, pitch, roll = (RNG.uniform(-math.pi, math.pi), RNG.uniform(-1.4, 1.4),
                                 RNG.uniform(-math.pi, math.pi))
-        C_ned = _C_frd_ned(heading, pitch, roll)
+        C_ned = C_frd_ned(heading, pitch, roll)
         v_frd = RNG.normal(size=3) * 20.0
         odom = _odometry(Rotation.from_matrix(C_ned).as_quat(), v_frd)
         m = C.master_nav_from_msgs(odom, _fix(), ned=True)
-        C_enu = _C_flu_enu(heading, pitch, roll)
+        C_enu = C_flu_enu(heading, pitch, roll)
         assert _same_rotation(m.q_flu_enu, att.quat_from_dcm(C_enu), 1e-9)
         v_ned = C_ned @ v_frd
         np.testing.assert_allclose(m.v_enu, [v_ned[1], v_ned[0], -v_ned[2]], atol=1e-9)
@@ -174,7 +174,7 @@ def test_slave_solution_odometry_has_body_rate_local_position_and_covariances():
     lat0, lon0, h0 = 0.7, 0.2, 50.0
     r_m, _ = earth.radii(lat0)
     d = 100.0
-    nav = NavSolution(5.0, att.quat_from_dcm(_C_flu_enu(0.3, 0.0, 0.0)),
+    nav = NavSolution(5.0, att.quat_from_dcm(C_flu_enu(0.3, 0.0, 0.0)),
                       np.array([1.0, 2.0, 0.0]), lat0 + d / (r_m + h0), lon0, h0,
                       np.array([0.01, 0.02, 0.03]))
     pose_cov = C.covariance_from_std([1, 2, 3, 0.1, 0.2, 0.3])

@@ -10,6 +10,7 @@ from builtin_interfaces.msg import Time
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix
 
+from test_ros_convert import C_flu_enu, C_frd_ned
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.ros import convert as C
 from transfer_alignment.ros.intake import FRAME_PARAMETERS
@@ -25,26 +26,11 @@ def _topic_source(role, **params):
     return TopicSource(role, values)
 
 
-def _C_frd_ned(heading, pitch, roll):
-    """Aerospace 3-2-1 Euler angles -> C body FRD -> NED = Rz(heading) Ry(pitch) Rx(roll)."""
-    ch, sh, cp, sp, cr, sr = (math.cos(heading), math.sin(heading), math.cos(pitch),
-                              math.sin(pitch), math.cos(roll), math.sin(roll))
-    Rz = np.array([[ch, -sh, 0], [sh, ch, 0], [0, 0, 1]])
-    Ry = np.array([[cp, 0, sp], [0, 1, 0], [-sp, 0, cp]])
-    Rx = np.array([[1, 0, 0], [0, cr, -sr], [0, sr, cr]])
-    return Rz @ Ry @ Rx
-
-
-def _C_flu_enu(heading, pitch, roll):
-    """The same attitude in the project's convention (paper Euler on RFU, yaw = -heading)."""
-    return att.dcm_flu_from_rfu(att.dcm_from_euler(pitch, roll, -heading))
-
-
 def _ned_odometry(heading, pitch, roll, v_frd, pos_ned, pose_var=None):
     m = Odometry()
     m.header.stamp = Time(sec=50, nanosec=900_000_000)
     m.header.frame_id, m.child_frame_id = "ned_map", "ins_frd"
-    q = att.quat_from_dcm(_C_frd_ned(heading, pitch, roll))
+    q = att.quat_from_dcm(C_frd_ned(heading, pitch, roll))
     o = m.pose.pose.orientation
     o.x, o.y, o.z, o.w = (float(c) for c in q)
     p = m.pose.pose.position
@@ -65,13 +51,13 @@ def test_ned_frd_odometry_becomes_enu_flu_with_the_graphs_frames():
     assert (msg.header.frame_id, msg.child_frame_id) == ("enu", "master_body")
     o = msg.pose.pose.orientation
     C_out = att.dcm_from_quat(np.array([o.x, o.y, o.z, o.w]))
-    np.testing.assert_allclose(C_out, _C_flu_enu(heading, pitch, roll), atol=1e-12)
+    np.testing.assert_allclose(C_out, C_flu_enu(heading, pitch, roll), atol=1e-12)
     p = msg.pose.pose.position
     np.testing.assert_allclose([p.x, p.y, p.z], [20.0, 10.0, 5.0])
     t = msg.twist.twist.linear
     np.testing.assert_allclose([t.x, t.y, t.z], [50.0, -1.0, 2.0])
     # The velocity in the world: same physical vector either way (NED -> ENU by axis swap).
-    v_ned = _C_frd_ned(heading, pitch, roll) @ [50.0, 1.0, -2.0]
+    v_ned = C_frd_ned(heading, pitch, roll) @ [50.0, 1.0, -2.0]
     np.testing.assert_allclose(C_out @ [t.x, t.y, t.z], [v_ned[1], v_ned[0], -v_ned[2]],
                                atol=1e-9)
     cov = np.diag(np.asarray(msg.pose.covariance).reshape(6, 6))

@@ -35,6 +35,7 @@ from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav.strapdown import Strapdown
 from transfer_alignment.sim import load_scenario, simulate
+from transfer_alignment.sim.scenario import NavTrack
 
 from . import metrics, published, run, tables
 
@@ -125,21 +126,7 @@ class RunResult:
         return d
 
 
-@dataclass
-class OracleRun:
-    """The oracle's navigation solution every ``SERIES_STEP_S`` from the end of alignment:
-    ``t`` (K,) s, ``q_flu_enu`` (K, 4) xyzw, ``v_enu`` (K, 3) m/s, ``lat``, ``lon`` (K,) rad,
-    ``h`` (K,) m."""
-
-    t: np.ndarray
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: np.ndarray
-    lon: np.ndarray
-    h: np.ndarray
-
-
-def oracle_navigation(slave, truth, t_start: float, t_end: float) -> OracleRun:
+def oracle_navigation(slave, truth, t_start: float, t_end: float) -> NavTrack:
     """Free-inertial navigation of the slave from the true state at the slave stamp at or after
     ``t_start`` (s) to the last stamp at or before ``t_end``, on the slave IMU (``slave.t``,
     ``slave.gyro_flu``, ``slave.accel_flu``) minus the true constant biases
@@ -178,7 +165,7 @@ def oracle_navigation(slave, truth, t_start: float, t_end: float) -> OracleRun:
     q_flu = np.array([att.quat_from_dcm(att.dcm_flu_from_rfu(att.dcm_from_quat(q)))
                       for q in rec_q])
     p = np.array(rec_p)
-    return OracleRun(np.array(rec_t), q_flu, np.array(rec_v), p[:, 0], p[:, 1], p[:, 2])
+    return NavTrack(np.array(rec_t), q_flu, np.array(rec_v), p[:, 0], p[:, 1], p[:, 2])
 
 
 # --- one run -----------------------------------------------------------------------------------

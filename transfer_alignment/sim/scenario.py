@@ -394,7 +394,7 @@ class MasterData(NavTrack):
 
 
 @dataclass
-class Truth:
+class Truth(NavTrack):
     """What really happened (FLU body axes, ENU, SI units).
 
     The slave at its IMU stamps ``t``: ``q_flu_enu``, ``v_enu``, ``lat``, ``lon``, ``h``; the
@@ -407,12 +407,6 @@ class Truth:
     ``gyro_markov_flu`` (rad/s), ``flexure_flu``, ``vibration_flu`` (rotation vectors, rad).
     """
 
-    t: np.ndarray
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: np.ndarray
-    lon: np.ndarray
-    h: np.ndarray
     master: NavTrack
     slave_errors: imu.SensorErrors
     master_errors: imu.SensorErrors
