@@ -187,3 +187,62 @@ def test_other_types_are_left_to_rclpy():
     assert cdr.encoder("rosgraph_msgs/msg/Clock") is serialize_message
     m = Clock(clock=Time(sec=3, nanosec=4))
     assert deserialize_message(cdr.encoder("rosgraph_msgs/msg/Clock")(m), Clock) == m
+
+
+# ---------------------------------------------------------------------------- align-bag's outputs
+VEC3 = st.lists(st.floats(-1e3, 1e3), min_size=3, max_size=3).map(np.array)
+UNIT_QUATS = st.lists(st.floats(-1.0, 1.0), min_size=4, max_size=4).filter(
+    lambda q: np.linalg.norm(q) > 0.1).map(lambda q: np.array(q) / np.linalg.norm(q))
+VALUES = st.dictionaries(TEXT, st.one_of(st.integers(-10**9, 10**9), st.floats(), TEXT,
+                                         VEC3, st.booleans()), max_size=8)
+
+
+@st.composite
+def alignment_outputs(draw):
+    from transfer_alignment.align.types import AlignmentOutput, AlignmentState, NavSolution
+
+    t = draw(st.floats(0.0, 2e9))
+    nav = NavSolution(t, draw(UNIT_QUATS), draw(VEC3), draw(st.floats(-1.5, 1.5)),
+                      draw(st.floats(-3.1, 3.1)), draw(st.floats(-100.0, 1e4)), draw(VEC3))
+    extra = draw(st.dictionaries(st.sampled_from(["lever_arm_m", "master_latency_s"]),
+                                 st.tuples(VEC3, VEC3), max_size=2))
+    return AlignmentOutput(
+        t=t, state=draw(st.sampled_from(list(AlignmentState))), phi_enu=draw(VEC3) * 1e-3,
+        gyro_bias_flu=draw(VEC3) * 1e-6, accel_bias_flu=draw(VEC3) * 1e-4,
+        phi_std=np.abs(draw(VEC3)) * 1e-4, gyro_bias_std_flu=np.abs(draw(VEC3)) * 1e-7,
+        accel_bias_std_flu=np.abs(draw(VEC3)) * 1e-5, xi=draw(st.floats(0.1, 1e3)),
+        innovation=np.array(draw(st.lists(st.floats(-1.0, 1.0), max_size=6))), nav=nav,
+        reason=draw(TEXT), diagnostics=draw(st.dictionaries(TEXT, st.integers(0, 10**6),
+                                                            max_size=6)),
+        extra=extra, quality=draw(st.floats(0.0, 1.0)), advice=draw(TEXT))
+
+
+@SETTINGS
+@given(alignment_outputs(), st.one_of(st.none(), st.tuples(st.floats(-1.5, 1.5),
+                                                           st.floats(-3.1, 3.1),
+                                                           st.floats(-100.0, 1e4))),
+       VALUES, TEXT, TEXT)
+def test_align_bag_writes_the_node_messages(out, origin, values, world, slave):
+    # The live node builds rclpy messages; align-bag fills cdr's plain objects with the same
+    # builder.  Its bytes must deserialise (rclpy) to the node's message and equal the
+    # encoding of the node's message itself (rclpy leaves padding unset, so no byte compare
+    # with serialize_message).
+    from transfer_alignment.ros.convert import MessageTypes
+    from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
+
+    frames = {"world_frame": world, "slave_frame": slave}
+    node = OutputBuilder(frames, "alignment: alignment", "imu-1", "achinf")
+    offline = OutputBuilder(frames, "alignment: alignment", "imu-1", "achinf",
+                            MessageTypes(**cdr.MESSAGE_CLASSES))
+    live, plain = node.build(out, origin, values), offline.build(out, origin, values)
+    for name, (_, cls) in OUTPUT_TOPICS.items():
+        encode = cdr.encoder(io.type_string(cls))
+        raw = encode(getattr(plain, name))
+        assert deserialize_message(raw, cls) == getattr(live, name), name
+        assert raw == encode(getattr(live, name)), name
+    arr = DiagnosticArray(status=[live.status])
+    arr.header.stamp = live.misalignment.header.stamp
+    st_ = arr.header.stamp
+    raw = cdr.encode_diagnostic_array(
+        cdr.DiagnosticArray(cdr.Header(cdr.Time(st_.sec, st_.nanosec)), [plain.status]))
+    assert deserialize_message(raw, DiagnosticArray) == arr

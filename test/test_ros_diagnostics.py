@@ -184,3 +184,34 @@ def test_status_carries_the_verdict_and_the_extra_estimates():
     values = _values(D.status_from_output(out, "n: alignment", "imu", "achinf"))
     assert values["quality"] == "0.4" and values["advice"] == "needs a heading change"
     assert values["master_latency_s"] == "0.05" and values["master_latency_s_std"] == "0.001"
+
+
+def _six_digits(text: str, value: float) -> bool:
+    """``text`` is ``value`` at 6 significant digits: it reads back as the e-format rounding
+    (another formatter) and holds no more digits."""
+    if not math.isfinite(value):
+        return text == str(value)
+    digits = text.lstrip("-").split("e")[0].replace(".", "").lstrip("0")
+    return float(text) == float(f"{value:.5e}") and len(digits) <= 6
+
+
+def test_status_values_read_back_at_six_significant_digits():
+    rng = np.random.default_rng(7)
+    scalars = list(rng.normal(size=200) * 10.0 ** rng.integers(-12, 12, size=200))
+    scalars += [0.0, -0.0, 0.5, 123456.5, 1234565.0, 999999.5, 1e-300, math.nan, -math.inf]
+    for v in scalars:
+        assert _six_digits(D.format_value(v), v)
+        assert D.format_value(np.float64(v)) == D.format_value(v)
+    for n in range(6):
+        vec = rng.choice(scalars[:200], size=n)
+        for arr in (vec, vec.astype(np.float32)):
+            text = D.format_value(arr)
+            assert text.startswith("[") and text.endswith("]")
+            parts = [p for p in text[1:-1].split(", ") if p]
+            assert len(parts) == n
+            assert all(_six_digits(p, float(x)) for p, x in zip(parts, arr.tolist()))
+    assert D.format_value(np.array([3, -4])) == "[3, -4]"
+    assert D.format_value(np.array([[1.5, 2.0], [0.25, 1e7]])) == "[[1.5, 2], [0.25, 1e+07]]"
+    assert D.format_value(np.array([True, False])) == "[true, false]"
+    assert (D.format_value(7), D.format_value(True), D.format_value(None)) == ("7", "true", "")
+    assert D.format_value(AlignmentState.ALIGNED) == "ALIGNED"

@@ -3,10 +3,11 @@ every output topic into a new bag, and a short summary.
 
 The messages go through the same two modules as in the live node: ros/intake.py
 (``MessageIntake``: checks, frames, time order, odometry/fix pairing, conversion) and
-ros/outputs.py (``OutputBuilder``: every output message of an epoch), so the same messages give
-the same estimates live and offline.  The inputs are read in log-time order (the order a
-subscriber would have received them); the aligner's estimates depend only on the stamps and the
-per-topic order.
+ros/outputs.py (``OutputBuilder``: every output message of an epoch; here it fills bag/cdr.py's
+plain objects of the same fields, which encode to the bytes of the node's rclpy messages), so
+the same messages give the same estimates live and offline.  The inputs are read in log-time
+order (the order a subscriber would have received them); the aligner's estimates depend only on
+the stamps and the per-topic order.
 
 Outputs: the seven topics of ``OUTPUT_TOPICS`` at every epoch, stamped at the epoch (the slave
 stamp) with log time = stamp, and ``/diagnostics`` (a DiagnosticArray of the status) at the
@@ -148,16 +149,15 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
     ``output`` (module docstring).  ``params``: aligner parameters (validated; defaults for
     the rest); ``node_params``: the alignment node's own (intake frames and axes,
     ``diagnostics_period_s``; defaults for the rest)."""
-    from diagnostic_msgs.msg import DiagnosticArray
-
     from transfer_alignment.align import params as P
     from transfer_alignment.align.aligner import Aligner
     from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
+    from transfer_alignment.ros.convert import MessageTypes
     from transfer_alignment.ros.intake import MessageIntake
     from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
     from transfer_alignment.ros.qos import output_qos
 
-    from .cdr import decoder, encoder
+    from . import cdr
 
     params = P.validate(dict(params or {}))
     node_params = {**{p.name: p.default for p in NODE_PARAMETERS}, **(node_params or {})}
@@ -174,20 +174,20 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         handler = {"slave/imu": intake.on_slave_imu, "master/odometry": intake.on_master_odometry,
                    "master/fix": intake.on_master_fix, "master/imu": intake.on_master_imu}
         ts = io.typestore()
-        dispatch = {bag: (decoder(INPUTS[c], ts), handler[c]) for bag, c in by_bag.items()}
+        dispatch = {bag: (cdr.decoder(INPUTS[c], ts), handler[c]) for bag, c in by_bag.items()}
         builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
-                                node_params["slave_frame"], params["filter"])
+                                node_params["slave_frame"], params["filter"],
+                                MessageTypes(**cdr.MESSAGE_CLASSES))
         outputs: list = []
         first_ns = last_ns = None
         n = 0
         with io.BagWriter(out_path, storage) as bag:
             qos = output_qos()
             conns = [(name, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls), qos),
-                      encoder(io.type_string(cls)))
+                      cdr.encoder(io.type_string(cls)))
                      for name, (topic, cls) in OUTPUT_TOPICS.items()]
             diag_conn = bag.add_topic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
                                       qos)
-            diag_encode = encoder("diagnostic_msgs/msg/DiagnosticArray")
             next_diag_ns = None
 
             def write(outs: list) -> None:
@@ -199,9 +199,9 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                     for (name, conn, encode) in conns:
                         bag.write_raw(conn, log_ns, encode(getattr(msgs, name)))
                     if next_diag_ns is None or log_ns >= next_diag_ns:
-                        arr = DiagnosticArray(status=[msgs.status])
-                        arr.header.stamp = st
-                        bag.write_raw(diag_conn, log_ns, diag_encode(arr))
+                        arr = cdr.DiagnosticArray(cdr.Header(cdr.Time(st.sec, st.nanosec)),
+                                                  [msgs.status])
+                        bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
                         next_diag_ns = log_ns + diag_period_ns
                     outputs.append(out)
 

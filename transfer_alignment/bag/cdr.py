@@ -10,7 +10,9 @@ types, big-endian or XCDR2 encapsulation) goes through rosbags (:func:`decoder`)
 
 Encoding: ``rclpy.serialization.serialize_message`` takes 10-150 us per output message (the
 status with its key/values the most); :func:`encoder` packs the output types of the contract
-from the rclpy messages' fields directly and leaves every other type to rclpy.
+from the messages' fields directly and leaves every other type to rclpy.  It reads rclpy
+messages or this module's objects of the same fields: align-bag's output builder fills those
+(:data:`MESSAGE_CLASSES`, ros/convert.MessageTypes), as building an rclpy message takes 2-30 us.
 
 CDR (little endian, encapsulation header 00 01 00 00): offsets are aligned relative to the
 byte after the 4-byte header; a string is a uint32 length (with its NUL) then the bytes; a
@@ -20,6 +22,8 @@ from __future__ import annotations
 
 import struct
 from typing import Callable
+
+import numpy as np
 
 _U32 = struct.Struct("<I")
 _STAMP_LEN = struct.Struct("<iII")      # sec, nanosec, frame_id length
@@ -31,10 +35,18 @@ _FIX = struct.Struct("<12dB")           # lat, lon, alt, cov 9, covariance type
 _CDR_LE = b"\x00\x01"
 
 
+# ---------------------------------------------------------------------------- message objects
+# Slotted objects with the field names, keyword constructors and defaults of the rclpy messages
+# (an unset field is built as rclpy builds it): what the decoders return and what align-bag's
+# output builder fills for the encoders.
+_ZERO9 = (0.0,) * 9
+_ZERO36 = (0.0,) * 36
+
+
 class Time:
     __slots__ = ("sec", "nanosec")
 
-    def __init__(self, sec: int, nanosec: int):
+    def __init__(self, sec: int = 0, nanosec: int = 0):
         self.sec = sec
         self.nanosec = nanosec
 
@@ -42,15 +54,17 @@ class Time:
 class Header:
     __slots__ = ("stamp", "frame_id")
 
-    def __init__(self, stamp: Time, frame_id: str):
-        self.stamp = stamp
+    def __init__(self, stamp: Time | None = None, frame_id: str = ""):
+        self.stamp = Time() if stamp is None else stamp
         self.frame_id = frame_id
 
 
 class Vector3:
+    """geometry_msgs/Vector3 (and Point: the same fields)."""
+
     __slots__ = ("x", "y", "z")
 
-    def __init__(self, x: float, y: float, z: float):
+    def __init__(self, x: float = 0.0, y: float = 0.0, z: float = 0.0):
         self.x = x
         self.y = y
         self.z = z
@@ -59,7 +73,7 @@ class Vector3:
 class Quaternion:
     __slots__ = ("x", "y", "z", "w")
 
-    def __init__(self, x: float, y: float, z: float, w: float):
+    def __init__(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, w: float = 1.0):
         self.x = x
         self.y = y
         self.z = z
@@ -73,19 +87,50 @@ class Imu:
                  "angular_velocity_covariance", "linear_acceleration",
                  "linear_acceleration_covariance")
 
+    def __init__(self, header: Header | None = None, orientation: Quaternion | None = None,
+                 orientation_covariance=_ZERO9, angular_velocity: Vector3 | None = None,
+                 angular_velocity_covariance=_ZERO9, linear_acceleration: Vector3 | None = None,
+                 linear_acceleration_covariance=_ZERO9):
+        self.header = Header() if header is None else header
+        self.orientation = Quaternion() if orientation is None else orientation
+        self.orientation_covariance = orientation_covariance
+        self.angular_velocity = Vector3() if angular_velocity is None else angular_velocity
+        self.angular_velocity_covariance = angular_velocity_covariance
+        self.linear_acceleration = (Vector3() if linear_acceleration is None
+                                    else linear_acceleration)
+        self.linear_acceleration_covariance = linear_acceleration_covariance
+
 
 class Pose:
     __slots__ = ("position", "orientation")
+
+    def __init__(self, position: Vector3 | None = None, orientation: Quaternion | None = None):
+        self.position = Vector3() if position is None else position
+        self.orientation = Quaternion() if orientation is None else orientation
 
 
 class Twist:
     __slots__ = ("linear", "angular")
 
+    def __init__(self, linear: Vector3 | None = None, angular: Vector3 | None = None):
+        self.linear = Vector3() if linear is None else linear
+        self.angular = Vector3() if angular is None else angular
 
-class WithCovariance:
-    """geometry_msgs/PoseWithCovariance (``pose``) or TwistWithCovariance (``twist``)."""
 
-    __slots__ = ("pose", "twist", "covariance")
+class PoseWithCovariance:
+    __slots__ = ("pose", "covariance")
+
+    def __init__(self, pose: Pose | None = None, covariance=_ZERO36):
+        self.pose = Pose() if pose is None else pose
+        self.covariance = covariance
+
+
+class TwistWithCovariance:
+    __slots__ = ("twist", "covariance")
+
+    def __init__(self, twist: Twist | None = None, covariance=_ZERO36):
+        self.twist = Twist() if twist is None else twist
+        self.covariance = covariance
 
 
 class Odometry:
@@ -93,11 +138,19 @@ class Odometry:
 
     __slots__ = ("header", "child_frame_id", "pose", "twist")
 
+    def __init__(self, header: Header | None = None, child_frame_id: str = "",
+                 pose: PoseWithCovariance | None = None,
+                 twist: TwistWithCovariance | None = None):
+        self.header = Header() if header is None else header
+        self.child_frame_id = child_frame_id
+        self.pose = PoseWithCovariance() if pose is None else pose
+        self.twist = TwistWithCovariance() if twist is None else twist
+
 
 class NavSatStatus:
     __slots__ = ("status", "service")
 
-    def __init__(self, status: int, service: int):
+    def __init__(self, status: int = -2, service: int = 0):   # -2: STATUS_UNKNOWN
         self.status = status
         self.service = service
 
@@ -108,7 +161,79 @@ class NavSatFix:
     __slots__ = ("header", "status", "latitude", "longitude", "altitude", "position_covariance",
                  "position_covariance_type")
 
+    def __init__(self, header: Header | None = None, status: NavSatStatus | None = None,
+                 latitude: float = 0.0, longitude: float = 0.0, altitude: float = 0.0,
+                 position_covariance=_ZERO9, position_covariance_type: int = 0):
+        self.header = Header() if header is None else header
+        self.status = NavSatStatus() if status is None else status
+        self.latitude = latitude
+        self.longitude = longitude
+        self.altitude = altitude
+        self.position_covariance = position_covariance
+        self.position_covariance_type = position_covariance_type
 
+
+class Vector3Stamped:
+    """geometry_msgs/Vector3Stamped."""
+
+    __slots__ = ("header", "vector")
+
+    def __init__(self, header: Header | None = None, vector: Vector3 | None = None):
+        self.header = Header() if header is None else header
+        self.vector = Vector3() if vector is None else vector
+
+
+class Float64:
+    """std_msgs/Float64."""
+
+    __slots__ = ("data",)
+
+    def __init__(self, data: float = 0.0):
+        self.data = data
+
+
+class KeyValue:
+    """diagnostic_msgs/KeyValue."""
+
+    __slots__ = ("key", "value")
+
+    def __init__(self, key: str = "", value: str = ""):
+        self.key = key
+        self.value = value
+
+
+class DiagnosticStatus:
+    """diagnostic_msgs/DiagnosticStatus (``level`` a byte, as rclpy's)."""
+
+    __slots__ = ("level", "name", "message", "hardware_id", "values")
+
+    def __init__(self, level: bytes = b"\x00", name: str = "", message: str = "",
+                 hardware_id: str = "", values: list | None = None):
+        self.level = level
+        self.name = name
+        self.message = message
+        self.hardware_id = hardware_id
+        self.values = [] if values is None else values
+
+
+class DiagnosticArray:
+    """diagnostic_msgs/DiagnosticArray."""
+
+    __slots__ = ("header", "status")
+
+    def __init__(self, header: Header | None = None, status: list | None = None):
+        self.header = Header() if header is None else header
+        self.status = [] if status is None else status
+
+
+#: The output message classes by their names in ros/convert.MessageTypes.
+MESSAGE_CLASSES: dict[str, type] = {
+    "Vector3Stamped": Vector3Stamped, "Float64": Float64, "Odometry": Odometry,
+    "NavSatFix": NavSatFix, "DiagnosticStatus": DiagnosticStatus, "KeyValue": KeyValue,
+}
+
+
+# ---------------------------------------------------------------------------- decoding
 def _header(raw: bytes) -> tuple[Header, int]:
     """The header at the start of the payload and the payload offset just after it."""
     sec, nanosec, n = _STAMP_LEN.unpack_from(raw, 4)
@@ -125,52 +250,36 @@ def _string(raw: bytes, pos: int) -> tuple[str, int]:
 
 def imu(raw: bytes) -> Imu:
     """sensor_msgs/msg/Imu from little-endian CDR."""
-    m = Imu()
-    m.header, pos = _header(raw)
-    pos += -(pos - 4) % 8
-    d = _IMU.unpack_from(raw, pos)
-    m.orientation = Quaternion(d[0], d[1], d[2], d[3])
-    m.orientation_covariance = d[4:13]
-    m.angular_velocity = Vector3(d[13], d[14], d[15])
-    m.angular_velocity_covariance = d[16:25]
-    m.linear_acceleration = Vector3(d[25], d[26], d[27])
-    m.linear_acceleration_covariance = d[28:37]
-    return m
+    sec, nanosec, n = _STAMP_LEN.unpack_from(raw, 4)     # _header inline (200 Hz)
+    end = 16 + n
+    d = _IMU.unpack_from(raw, end + -(end - 4) % 8)
+    return Imu(Header(Time(sec, nanosec), raw[16:end - 1].decode()),
+               Quaternion(d[0], d[1], d[2], d[3]), d[4:13], Vector3(d[13], d[14], d[15]),
+               d[16:25], Vector3(d[25], d[26], d[27]), d[28:37])
 
 
 def odometry(raw: bytes) -> Odometry:
     """nav_msgs/msg/Odometry from little-endian CDR."""
-    m = Odometry()
-    m.header, pos = _header(raw)
-    m.child_frame_id, pos = _string(raw, pos)
-    pos += -(pos - 4) % 8
-    d = _ODOM.unpack_from(raw, pos)
-    pose, twist = Pose(), Twist()
-    pose.position = Vector3(d[0], d[1], d[2])
-    pose.orientation = Quaternion(d[3], d[4], d[5], d[6])
-    twist.linear = Vector3(d[43], d[44], d[45])
-    twist.angular = Vector3(d[46], d[47], d[48])
-    m.pose, m.twist = WithCovariance(), WithCovariance()
-    m.pose.pose, m.pose.covariance = pose, d[7:43]
-    m.twist.twist, m.twist.covariance = twist, d[49:85]
-    return m
+    header, pos = _header(raw)
+    child, pos = _string(raw, pos)
+    d = _ODOM.unpack_from(raw, pos + -(pos - 4) % 8)
+    pose = Pose(Vector3(d[0], d[1], d[2]), Quaternion(d[3], d[4], d[5], d[6]))
+    twist = Twist(Vector3(d[43], d[44], d[45]), Vector3(d[46], d[47], d[48]))
+    return Odometry(header, child, PoseWithCovariance(pose, d[7:43]),
+                    TwistWithCovariance(twist, d[49:85]))
 
 
 def nav_sat_fix(raw: bytes) -> NavSatFix:
     """sensor_msgs/msg/NavSatFix from little-endian CDR."""
-    m = NavSatFix()
-    m.header, pos = _header(raw)
+    header, pos = _header(raw)
     status = _I8.unpack_from(raw, pos)[0]
     pos += 1
     pos += -(pos - 4) % 2
-    m.status = NavSatStatus(status, _U16.unpack_from(raw, pos)[0])
+    status = NavSatStatus(status, _U16.unpack_from(raw, pos)[0])
     pos += 2
     pos += -(pos - 4) % 8
     d = _FIX.unpack_from(raw, pos)
-    m.latitude, m.longitude, m.altitude = d[0], d[1], d[2]
-    m.position_covariance = d[3:12]
-    m.position_covariance_type = d[12]
-    return m
+    return NavSatFix(header, status, d[0], d[1], d[2], d[3:12], d[12])
 
 
 FAST: dict[str, Callable[[bytes], object]] = {
@@ -208,10 +317,15 @@ _D1 = struct.Struct("<d")
 _D7 = struct.Struct("<7d")
 _D6 = struct.Struct("<6d")
 _D36 = struct.Struct("<36d")
-_D12 = struct.Struct("<12d")
+_D9 = struct.Struct("<9d")
 _ZEROS = bytes(8)
 #: A string's NUL and the padding after it, by its length with the NUL modulo 4.
 _NUL_PAD = (b"\x00", b"\x00\x00\x00\x00", b"\x00\x00\x00", b"\x00\x00")
+#: Encoded strings of the status key/values (most recur every epoch) and the frame ids after
+#: a header's stamp, by their text; each cleared when it reaches _CACHE_MAX entries.
+_PIECES: dict[str, bytes] = {}
+_FRAMES: dict[tuple[str, ...], bytes] = {}
+_CACHE_MAX = 4096
 
 
 def _pad(buf: bytearray, n: int) -> None:
@@ -234,17 +348,48 @@ def _put_header(buf: bytearray, h) -> None:
     _put_string(buf, h.frame_id)
 
 
-def _vec(v) -> tuple[float, float, float]:
-    return v.x, v.y, v.z
+def _string_piece(s: str) -> bytes:
+    """A CDR string starting 4-aligned: length, bytes, NUL, padding to the next multiple of 4
+    (cached)."""
+    piece = _PIECES.get(s)
+    if piece is None:
+        b = s.encode()
+        n = len(b) + 1
+        piece = _U32.pack(n) + b + _NUL_PAD[n % 4]
+        if len(_PIECES) >= _CACHE_MAX:
+            _PIECES.clear()
+        _PIECES[s] = piece
+    return piece
+
+
+def _frames(ids: tuple[str, ...]) -> bytes:
+    """The strings ``ids`` after a header's stamp (the header at the start of the payload),
+    padded to 8 for the doubles that follow (cached)."""
+    out = _FRAMES.get(ids)
+    if out is None:
+        buf = bytearray(_LE_HEADER + bytes(_STAMP.size))
+        for s in ids:
+            _put_string(buf, s)
+        _pad(buf, 8)
+        out = bytes(buf[len(_LE_HEADER) + _STAMP.size:])
+        if len(_FRAMES) >= _CACHE_MAX:
+            _FRAMES.clear()
+        _FRAMES[ids] = out
+    return out
+
+
+def _doubles(fmt: struct.Struct, values) -> bytes:
+    """``values`` packed by ``fmt`` (an ndarray through tolist: unpacking its elements one by
+    one takes about 0.1 us each)."""
+    return fmt.pack(*(values.tolist() if isinstance(values, np.ndarray) else values))
 
 
 def encode_vector3_stamped(m) -> bytes:
     """geometry_msgs/msg/Vector3Stamped -> CDR."""
-    buf = bytearray(_LE_HEADER)
-    _put_header(buf, m.header)
-    _pad(buf, 8)
-    buf += _D3.pack(*_vec(m.vector))
-    return bytes(buf)
+    h, v = m.header, m.vector
+    st = h.stamp
+    return b"".join((_LE_HEADER, _STAMP.pack(st.sec, st.nanosec), _frames((h.frame_id,)),
+                     _D3.pack(v.x, v.y, v.z)))
 
 
 def encode_float64(m) -> bytes:
@@ -254,17 +399,17 @@ def encode_float64(m) -> bytes:
 
 def encode_odometry(m) -> bytes:
     """nav_msgs/msg/Odometry -> CDR."""
-    buf = bytearray(_LE_HEADER)
-    _put_header(buf, m.header)
-    _put_string(buf, m.child_frame_id)
-    _pad(buf, 8)
+    h = m.header
+    st = h.stamp
     p, o = m.pose.pose.position, m.pose.pose.orientation
-    buf += _D7.pack(p.x, p.y, p.z, o.x, o.y, o.z, o.w)
-    buf += _D36.pack(*m.pose.covariance)
     t = m.twist.twist
-    buf += _D6.pack(*_vec(t.linear), *_vec(t.angular))
-    buf += _D36.pack(*m.twist.covariance)
-    return bytes(buf)
+    lin, ang = t.linear, t.angular
+    return b"".join((_LE_HEADER, _STAMP.pack(st.sec, st.nanosec),
+                     _frames((h.frame_id, m.child_frame_id)),
+                     _D7.pack(p.x, p.y, p.z, o.x, o.y, o.z, o.w),
+                     _doubles(_D36, m.pose.covariance),
+                     _D6.pack(lin.x, lin.y, lin.z, ang.x, ang.y, ang.z),
+                     _doubles(_D36, m.twist.covariance)))
 
 
 def encode_nav_sat_fix(m) -> bytes:
@@ -275,7 +420,8 @@ def encode_nav_sat_fix(m) -> bytes:
     _pad(buf, 2)
     buf += _U16.pack(m.status.service)
     _pad(buf, 8)
-    buf += _D12.pack(m.latitude, m.longitude, m.altitude, *m.position_covariance)
+    buf += _D3.pack(m.latitude, m.longitude, m.altitude)
+    buf += _doubles(_D9, m.position_covariance)
     buf += bytes((m.position_covariance_type,))
     return bytes(buf)
 
@@ -292,14 +438,9 @@ def _put_status(buf: bytearray, m) -> None:
     if not values:
         return
     # key, value, key, ...: each string with its NUL and the padding to the next one's length.
-    parts = []
-    n = 0
-    for kv in values:
-        for s in (kv.key, kv.value):
-            b = s.encode()
-            n = len(b) + 1
-            parts += (_U32.pack(n), b, _NUL_PAD[n % 4])
-    joined = b"".join(parts)
+    known = _PIECES.get
+    joined = b"".join([known(s) or _string_piece(s) for kv in values for s in (kv.key, kv.value)])
+    n = len(values[-1].value.encode()) + 1
     buf += joined[:len(joined) - (-n % 4)]     # no padding after the last string
 
 

@@ -1,7 +1,9 @@
 """Conversions between ROS messages and the aligner's types: pure functions, no node.
 
 Messages are read by attribute only, so rclpy messages and rosbags-deserialised messages both
-convert; the ``*_to_msg`` / ``*_from_*`` builders return rclpy messages.
+convert; the ``*_to_msg`` / ``*_from_*`` builders return rclpy messages, or with ``types``
+(:class:`MessageTypes`) objects of other classes with the same fields (align-bag's, encoded
+to CDR at once).
 
 Frames (REP-103): world ENU, body FLU, quaternions scalar-last xyzw rotating body -> world.
 Drivers in NED/FRD are converted on intake (``frd=True`` / ``ned=True``):
@@ -21,10 +23,11 @@ names the field and value.  They never raise on malformed content.
 from __future__ import annotations
 
 import math
-from typing import Any, NamedTuple, Sequence
+from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, NavSatFix, NavSatStatus
@@ -43,6 +46,9 @@ Q_NED_ENU = (_H, _H, 0.0, 0.0)
 Q_FLU_FRD = (1.0, 0.0, 0.0, 0.0)
 #: Largest accepted | |q| - 1 | of an input orientation (it is normalised on conversion).
 QUAT_NORM_TOLERANCE = 1e-2
+# The message constants (properties of the rclpy classes, looked up once).
+_STATUS_FIX, _STATUS_NO_FIX = NavSatStatus.STATUS_FIX, NavSatStatus.STATUS_NO_FIX
+_COVARIANCE_UNKNOWN = NavSatFix.COVARIANCE_TYPE_UNKNOWN
 
 
 # ---------------------------------------------------------------------------- time
@@ -56,13 +62,25 @@ def stamp_to_ns(stamp) -> int:
     return stamp.sec * NS_PER_S + stamp.nanosec
 
 
-def stamp_from_s(t: float) -> Time:
-    """s -> builtin_interfaces/Time, rounded to the nearest ns of the float ``t``."""
+def stamp_parts(t: float) -> tuple[int, int]:
+    """s -> (sec, nanosec) of builtin_interfaces/Time, rounded to the nearest ns of ``t``."""
     sec = math.floor(t)
     nsec = round((t - sec) * 1e9)
     if nsec >= NS_PER_S:
-        sec, nsec = sec + 1, nsec - NS_PER_S
-    return Time(sec=int(sec), nanosec=int(nsec))
+        return sec + 1, nsec - NS_PER_S
+    return sec, nsec
+
+
+def stamp_from_s(t: float) -> Time:
+    """s -> builtin_interfaces/Time, rounded to the nearest ns of the float ``t``."""
+    sec, nsec = stamp_parts(t)
+    return Time(sec=sec, nanosec=nsec)
+
+
+def _set_stamp(header, t: float) -> None:
+    """Write the stamp of ``t`` (s) into ``header.stamp`` in place (no Time built)."""
+    st = header.stamp
+    st.sec, st.nanosec = stamp_parts(t)
 
 
 def stamp_from_ns(ns: int) -> Time:
@@ -119,34 +137,61 @@ def _conj(q: Sequence[float]) -> tuple[float, float, float, float]:
     return -q[0], -q[1], -q[2], q[3]
 
 
+def _floats(v) -> tuple[float, ...]:
+    """A vector (ndarray or sequence) as a tuple of Python floats."""
+    return tuple(v.tolist() if isinstance(v, np.ndarray) else map(float, v))
+
+
+class MessageTypes(NamedTuple):
+    """The message classes the ``*_from_*`` builders (and diagnostics.status) instantiate:
+    rclpy's (:data:`ROS_TYPES`), or classes with the same fields, defaults and keyword
+    constructors (bag.cdr's plain objects for its encoders, which skip rclpy's 2-30 us per
+    message).  ``KeyValue`` is called as ``KeyValue(key, value)`` (a status has about 45)."""
+
+    Vector3Stamped: type
+    Float64: type
+    Odometry: type
+    NavSatFix: type
+    DiagnosticStatus: type
+    KeyValue: Callable[[str, str], Any]
+
+
+def _key_value(key: str, value: str) -> KeyValue:
+    """diagnostic_msgs/KeyValue from positional arguments (rclpy's takes keywords only)."""
+    return KeyValue(key=key, value=value)
+
+
+ROS_TYPES = MessageTypes(Vector3Stamped, Float64, Odometry, NavSatFix, DiagnosticStatus,
+                         _key_value)
+
+
 # ---------------------------------------------------------------------------- messages -> core
 def imu_from_msg(msg, frd: bool = False) -> ImuSample:
-    """sensor_msgs/Imu -> ImuSample (FLU; ``frd=True`` for a driver publishing FRD axes)."""
+    """sensor_msgs/Imu -> ImuSample (FLU; ``frd=True`` for a driver publishing FRD axes), rate
+    and specific force as tuples of the message's floats (the aligner takes any 3-sequence; no
+    numpy on the per-sample path)."""
     w, a = msg.angular_velocity, msg.linear_acceleration
+    t = stamp_to_s(msg.header.stamp)
     if frd:
-        gyro = (w.x, -w.y, -w.z)
-        accel = (a.x, -a.y, -a.z)
-    else:
-        gyro = (w.x, w.y, w.z)
-        accel = (a.x, a.y, a.z)
-    return ImuSample(stamp_to_s(msg.header.stamp), np.array(gyro, dtype=float),
-                     np.array(accel, dtype=float))
+        return ImuSample(t, (w.x, -w.y, -w.z), (a.x, -a.y, -a.z))
+    return ImuSample(t, (w.x, w.y, w.z), (a.x, a.y, a.z))
 
 
 def master_nav_from_msgs(odom, fix, ned: bool = False) -> MasterNavSample:
     """nav_msgs/Odometry (attitude, body-frame twist) + sensor_msgs/NavSatFix (WGS-84 position)
-    -> MasterNavSample at the odometry's stamp.  ``ned=True``: the odometry is NED world / FRD
-    body.  The orientation is normalised; check it first with :func:`check_odometry`."""
+    -> MasterNavSample at the odometry's stamp, quaternion and velocity as tuples of floats.
+    ``ned=True``: the odometry is NED world / FRD body.  The orientation is normalised; check
+    it first with :func:`check_odometry`."""
     q = _unit_quat(odom.pose.pose.orientation)
     tl = odom.twist.twist.linear
     v_body = (float(tl.x), float(tl.y), float(tl.z))
     if ned:
         q = quat_flu_enu_from_frd_ned(q)
         v_body = frd_to_flu(*v_body)
-    return MasterNavSample(
-        t=stamp_to_s(odom.header.stamp), q_flu_enu=np.array(q),
-        v_enu=np.array(quat_rotate(q, v_body)), lat=math.radians(fix.latitude),
-        lon=math.radians(fix.longitude), h=float(fix.altitude))
+    # t, q_flu_enu, v_enu, lat, lon, h
+    return MasterNavSample(stamp_to_s(odom.header.stamp), q, quat_rotate(q, v_body),
+                           math.radians(fix.latitude), math.radians(fix.longitude),
+                           float(fix.altitude))
 
 
 def position_enu_from_odometry(odom, ned: bool = False) -> np.ndarray:
@@ -198,35 +243,38 @@ def imu_to_msg(s: ImuSample, frame_id: str, frd: bool = False, gyro_covariance=N
 
 def odometry_from_nav(nav: MasterNavSample | NavSolution, frame_id: str, child_frame_id: str,
                       origin: Sequence[float] | None = None, pose_covariance=None,
-                      twist_covariance=None, ned: bool = False) -> Odometry:
-    """MasterNavSample / NavSolution -> nav_msgs/Odometry.
+                      twist_covariance=None, ned: bool = False,
+                      types: MessageTypes = ROS_TYPES) -> Odometry:
+    """MasterNavSample / NavSolution -> nav_msgs/Odometry (``types.Odometry``).
 
     Pose: orientation body -> world; position = local ENU of (lat, lon, h) relative to
     ``origin = (lat0 rad, lon0 rad, h0 m)`` (earth.local_enu), zeros if no origin.  Twist in the
     body frame ``child_frame_id``: linear = C^T v_enu, angular = ``nav.gyro_flu`` (NavSolution)
     or zeros.  Covariances (6x6 in the message's own axes) are copied if given, else zeros
     ("unknown").  ``ned=True`` writes NED world / FRD body instead."""
-    q = tuple(float(v) for v in nav.q_flu_enu)
-    n = math.sqrt(sum(v * v for v in q))
-    q = tuple(v / n for v in q)
-    v_body = quat_rotate(_conj(q), [float(v) for v in nav.v_enu])
+    x, y, z, w = _floats(nav.q_flu_enu)
+    n = math.sqrt(x * x + y * y + z * z + w * w)
+    q = (x / n, y / n, z / n, w / n)
+    v_body = quat_rotate(_conj(q), _floats(nav.v_enu))
     gyro = getattr(nav, "gyro_flu", None)
-    w_body = (0.0, 0.0, 0.0) if gyro is None else tuple(float(v) for v in gyro)
+    w_body = (0.0, 0.0, 0.0) if gyro is None else _floats(gyro)
     pos = (0.0, 0.0, 0.0) if origin is None else tuple(local_enu(nav.lat, nav.lon, nav.h,
                                                                  origin).tolist())
     if ned:
         q = quat_flu_enu_from_frd_ned(q)
         v_body, w_body, pos = frd_to_flu(*v_body), frd_to_flu(*w_body), ned_to_enu(*pos)
-    msg = Odometry()
-    msg.header.stamp = stamp_from_s(nav.t)
+    msg = types.Odometry()
+    _set_stamp(msg.header, nav.t)
     msg.header.frame_id = frame_id
     msg.child_frame_id = child_frame_id
     pp = msg.pose.pose
-    pp.position.x, pp.position.y, pp.position.z = pos
-    pp.orientation.x, pp.orientation.y, pp.orientation.z, pp.orientation.w = q
+    p, o = pp.position, pp.orientation
+    p.x, p.y, p.z = pos
+    o.x, o.y, o.z, o.w = q
     tw = msg.twist.twist
-    tw.linear.x, tw.linear.y, tw.linear.z = v_body
-    tw.angular.x, tw.angular.y, tw.angular.z = w_body
+    lin, ang = tw.linear, tw.angular
+    lin.x, lin.y, lin.z = v_body
+    ang.x, ang.y, ang.z = w_body
     if pose_covariance is not None:
         msg.pose.covariance = _covariance(pose_covariance, 6, "pose_covariance")
     if twist_covariance is not None:
@@ -235,19 +283,19 @@ def odometry_from_nav(nav: MasterNavSample | NavSolution, frame_id: str, child_f
 
 
 def fix_from_nav(nav: MasterNavSample | NavSolution, frame_id: str,
-                 position_covariance=None) -> NavSatFix:
-    """Geodetic position -> sensor_msgs/NavSatFix (deg, deg, m above the WGS-84 ellipsoid),
-    status FIX.  ``position_covariance``: 3x3 ENU, m^2 (type DIAGONAL_KNOWN when diagonal,
-    KNOWN otherwise); none: zeros, type UNKNOWN."""
-    msg = NavSatFix()
-    msg.header.stamp = stamp_from_s(nav.t)
+                 position_covariance=None, types: MessageTypes = ROS_TYPES) -> NavSatFix:
+    """Geodetic position -> sensor_msgs/NavSatFix (``types.NavSatFix``; deg, deg, m above the
+    WGS-84 ellipsoid), status FIX.  ``position_covariance``: 3x3 ENU, m^2 (type
+    DIAGONAL_KNOWN when diagonal, KNOWN otherwise); none: zeros, type UNKNOWN."""
+    msg = types.NavSatFix()
+    _set_stamp(msg.header, nav.t)
     msg.header.frame_id = frame_id
-    msg.status.status = NavSatStatus.STATUS_FIX
+    msg.status.status = _STATUS_FIX
     msg.latitude = math.degrees(nav.lat)
     msg.longitude = math.degrees(nav.lon)
     msg.altitude = float(nav.h)
     if position_covariance is None:
-        msg.position_covariance_type = NavSatFix.COVARIANCE_TYPE_UNKNOWN
+        msg.position_covariance_type = _COVARIANCE_UNKNOWN
     else:
         c = _covariance(position_covariance, 3, "position_covariance")
         msg.position_covariance = c
@@ -266,23 +314,26 @@ class AlignmentMessages(NamedTuple):
     xi: Float64
 
 
-def _vector3_stamped(t: float, frame_id: str, v) -> Vector3Stamped:
-    msg = Vector3Stamped()
-    msg.header.stamp = stamp_from_s(t)
-    msg.header.frame_id = frame_id
-    msg.vector.x, msg.vector.y, msg.vector.z = (float(c) for c in v)
+def _vector3_stamped(cls: type, stamp: tuple[int, int], frame_id: str, v) -> Vector3Stamped:
+    msg = cls()
+    h = msg.header
+    h.stamp.sec, h.stamp.nanosec = stamp
+    h.frame_id = frame_id
+    vec = msg.vector
+    vec.x, vec.y, vec.z = _floats(v)
     return msg
 
 
-def alignment_msgs(out: AlignmentOutput, body_frame_id: str,
-                   nav_frame_id: str = "enu") -> AlignmentMessages:
+def alignment_msgs(out: AlignmentOutput, body_frame_id: str, nav_frame_id: str = "enu",
+                   types: MessageTypes = ROS_TYPES) -> AlignmentMessages:
     """AlignmentOutput -> misalignment phi (rad, ENU, ``nav_frame_id``), gyro drift (rad/s) and
     accelerometer bias (m/s^2) in the slave body frame ``body_frame_id`` (FLU), xi."""
+    v3, stamp = types.Vector3Stamped, stamp_parts(out.t)
     return AlignmentMessages(
-        misalignment=_vector3_stamped(out.t, nav_frame_id, out.phi_enu),
-        gyro_bias=_vector3_stamped(out.t, body_frame_id, out.gyro_bias_flu),
-        accel_bias=_vector3_stamped(out.t, body_frame_id, out.accel_bias_flu),
-        xi=Float64(data=float(out.xi)))
+        misalignment=_vector3_stamped(v3, stamp, nav_frame_id, out.phi_enu),
+        gyro_bias=_vector3_stamped(v3, stamp, body_frame_id, out.gyro_bias_flu),
+        accel_bias=_vector3_stamped(v3, stamp, body_frame_id, out.accel_bias_flu),
+        xi=types.Float64(data=float(out.xi)))
 
 
 # ---------------------------------------------------------------------------- validation
@@ -349,6 +400,16 @@ def check_imu(msg) -> str:
 def check_odometry(msg) -> str:
     """'' or why a master nav_msgs/Odometry is unusable (stamp, finite unit orientation, finite
     twist.linear, covariance sizes)."""
+    try:  # fast path for the usual good message; any doubt goes through the full checks
+        o, v, st = msg.pose.pose.orientation, msg.twist.twist.linear, msg.header.stamp
+        if (math.isfinite(o.x + o.y + o.z + o.w + v.x + v.y + v.z) and st.sec >= 0
+                and 0 <= st.nanosec < NS_PER_S and len(msg.pose.covariance) == 36
+                and len(msg.twist.covariance) == 36
+                and abs(math.sqrt(o.x * o.x + o.y * o.y + o.z * o.z + o.w * o.w) - 1.0)
+                <= QUAT_NORM_TOLERANCE):
+            return ""
+    except (TypeError, AttributeError):
+        pass
     o = msg.pose.pose.orientation
     q = (o.x, o.y, o.z, o.w)
     reason = (check_stamp(msg.header.stamp)
@@ -369,10 +430,19 @@ def check_odometry(msg) -> str:
 def check_nav_sat_fix(msg) -> str:
     """'' or why a sensor_msgs/NavSatFix is unusable (stamp, status NO_FIX, lat/lon/alt finite
     and in range; NaN altitude means "no altitude" in the message definition)."""
+    try:  # fast path for the usual good message; any doubt goes through the full checks
+        st, lat, lon = msg.header.stamp, msg.latitude, msg.longitude
+        if (st.sec >= 0 and 0 <= st.nanosec < NS_PER_S
+                and msg.status.status != _STATUS_NO_FIX
+                and math.isfinite(lat + lon + msg.altitude) and -90.0 <= lat <= 90.0
+                and -180.0 <= lon <= 180.0):
+            return ""
+    except (TypeError, AttributeError):
+        pass
     reason = check_stamp(msg.header.stamp)
     if reason:
         return reason
-    if msg.status.status == NavSatStatus.STATUS_NO_FIX:
+    if msg.status.status == _STATUS_NO_FIX:
         return "no fix: status.status = STATUS_NO_FIX"
     if math.isnan(msg.altitude):
         return "not provided: altitude is NaN"

@@ -25,6 +25,7 @@ from rclpy.node import Node
 from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 
+from .convert import ROS_TYPES, MessageTypes
 from .qos import output_qos
 
 LEVELS: dict[AlignmentState, bytes] = {
@@ -42,8 +43,25 @@ def status_name(node: Node, task: str = "alignment") -> str:
     return f"{node.get_fully_qualified_name().lstrip('/')}: {task}"
 
 
+#: "[%.6g, %.6g, ...]" by vector length (one formatting call per vector).
+_VECTOR_FORMATS: dict[int, str] = {}
+
+
 def format_value(value: Any) -> str:
     """A diagnostic value as text: floats with 6 significant digits, vectors as [a, b, c]."""
+    kind = type(value)
+    # The common cases first (a status has about 45 values per epoch).
+    if kind is float:
+        return f"{value:.6g}"
+    if kind is str:
+        return value
+    if kind is int:
+        return str(value)
+    if kind is np.ndarray and value.ndim == 1 and value.dtype.kind == "f":
+        n = value.shape[0]
+        fmt = _VECTOR_FORMATS.get(n) or _VECTOR_FORMATS.setdefault(
+            n, "[" + ", ".join(["%.6g"] * n) + "]")
+        return fmt % tuple(value.tolist())
     if isinstance(value, float):
         return f"{value:.6g}"
     if isinstance(value, enum.Enum):
@@ -64,11 +82,14 @@ def format_value(value: Any) -> str:
 
 
 def status(name: str, hardware_id: str, state: AlignmentState,
-           values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
-    """DiagnosticStatus of a state word: level from :data:`LEVELS`, message = the word."""
-    return DiagnosticStatus(
+           values: Mapping[str, Any] | None = None,
+           types: MessageTypes = ROS_TYPES) -> DiagnosticStatus:
+    """DiagnosticStatus (``types.DiagnosticStatus``) of a state word: level from
+    :data:`LEVELS`, message = the word."""
+    values = values or {}
+    return types.DiagnosticStatus(
         level=LEVELS[state], name=name, message=state.value, hardware_id=hardware_id,
-        values=[KeyValue(key=k, value=format_value(v)) for k, v in (values or {}).items()])
+        values=list(map(types.KeyValue, values.keys(), map(format_value, values.values()))))
 
 
 def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
@@ -98,10 +119,11 @@ def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
 
 
 def status_from_output(out: AlignmentOutput, name: str, hardware_id: str, filter_name: str,
-                       values: Mapping[str, Any] | None = None) -> DiagnosticStatus:
+                       values: Mapping[str, Any] | None = None,
+                       types: MessageTypes = ROS_TYPES) -> DiagnosticStatus:
     """The alignment status of one output, with the node's ``values`` appended."""
     return status(name, hardware_id, out.state, {**output_values(out, filter_name),
-                                                 **(values or {})})
+                                                 **(values or {})}, types)
 
 
 class InputCounters:
@@ -111,6 +133,8 @@ class InputCounters:
 
     def __init__(self, topic: str):
         self.topic = topic
+        self._keys = tuple(f"{topic} {what}" for what in ("received", "rejected",
+                                                           "last rejection", "age_s"))
         self.received = 0
         self.rejected: dict[str, int] = {}
         self.last_rejection = ""
@@ -138,12 +162,12 @@ class InputCounters:
     def values(self, now_s: float) -> dict[str, Any]:
         """Key/values "<topic> received", "<topic> rejected", "<topic> rejected: <category>",
         "<topic> last rejection", "<topic> age_s"."""
-        t = self.topic
-        out: dict[str, Any] = {f"{t} received": self.received,
-                               f"{t} rejected": self.rejected_total}
-        out.update({f"{t} rejected: {c}": n for c, n in sorted(self.rejected.items())})
-        out[f"{t} last rejection"] = self.last_rejection
-        out[f"{t} age_s"] = self.age_s(now_s)
+        received, rejected, last, age = self._keys
+        out: dict[str, Any] = {received: self.received, rejected: self.rejected_total}
+        if self.rejected:
+            out.update({f"{rejected}: {c}": n for c, n in sorted(self.rejected.items())})
+        out[last] = self.last_rejection
+        out[age] = self.age_s(now_s)
         return out
 
 

@@ -102,8 +102,8 @@ class MessageIntake:
         if reason:
             self.counters[SLAVE_IMU].reject(reason)
             return []
-        self._arrived(SLAVE_IMU, C.stamp_to_ns(msg.header.stamp))
-        sample = C.imu_from_msg(msg, frd=p["slave_frd"])
+        sample = C.imu_from_msg(msg, p["slave_frd"])
+        self._last_ns[SLAVE_IMU] = C.stamp_to_ns(msg.header.stamp)
         return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
                                self.aligner.add_slave_imu, sample)[0]
 
@@ -133,8 +133,8 @@ class MessageIntake:
         if reason:
             self.counters[MASTER_IMU].reject(reason)
             return []
-        self._arrived(MASTER_IMU, C.stamp_to_ns(msg.header.stamp))
-        sample = C.imu_from_msg(msg, frd=p["master_ned"])
+        sample = C.imu_from_msg(msg, p["master_ned"])
+        self._last_ns[MASTER_IMU] = C.stamp_to_ns(msg.header.stamp)
         return self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
                                self.aligner.add_master_imu, sample)[0]
 

@@ -32,6 +32,11 @@ from .intake import INTAKE_PARAMETERS
 MISALIGNMENT_FRAME = "enu"
 
 
+#: Row-major indices of the rotation variances (about the world x, y, z axes) in the 6x6 pose
+#: covariance of nav_msgs/Odometry.
+_ORIENTATION_VARIANCES = [21, 28, 35]
+
+
 class OutputMessages(NamedTuple):
     """The messages of one AlignmentOutput, one per output topic (:data:`OUTPUT_TOPICS`)."""
 
@@ -60,10 +65,12 @@ OUTPUT_TOPICS: dict[str, tuple[str, type]] = {
 class OutputBuilder:
     """Builds :class:`OutputMessages`.  ``params``: the intake's frame parameters (missing
     ones take their defaults); ``status_name`` / ``hardware_id``: the REP-107 name and id of the
-    status (diagnostics.status_name for a node); ``filter_name``: the aligner's filter."""
+    status (diagnostics.status_name for a node); ``filter_name``: the aligner's filter;
+    ``types``: the message classes (rclpy's, or align-bag's plain objects for its CDR
+    encoders: the same fields filled by the same code)."""
 
     def __init__(self, params: Mapping[str, Any] | None, status_name: str, hardware_id: str,
-                 filter_name: str):
+                 filter_name: str, types: C.MessageTypes = C.ROS_TYPES):
         defaults = {p.name: p.default for p in INTAKE_PARAMETERS}
         p = {**defaults, **{k: v for k, v in (params or {}).items() if k in defaults}}
         self.world_frame = p["world_frame"]
@@ -71,10 +78,11 @@ class OutputBuilder:
         self.status_name = status_name
         self.hardware_id = hardware_id
         self.filter_name = filter_name
+        self.types = types
 
     def estimates(self, out: AlignmentOutput) -> C.AlignmentMessages:
         """The estimate messages of ``out`` (misalignment, gyro and accelerometer bias, xi)."""
-        return C.alignment_msgs(out, self.slave_frame, MISALIGNMENT_FRAME)
+        return C.alignment_msgs(out, self.slave_frame, MISALIGNMENT_FRAME, self.types)
 
     def solution(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
                  values: Mapping[str, Any] | None = None
@@ -82,14 +90,13 @@ class OutputBuilder:
         """The slave odometry, slave fix and status of ``out``; ``origin`` (lat rad, lon rad,
         h m) of the odometry's local position (zeros if None); ``values``: extra status
         key/values (input counters)."""
-        var = np.asarray(out.phi_std, dtype=float) ** 2
-        pose_cov = np.zeros((6, 6))
-        pose_cov[3:, 3:] = np.diag(var)
+        pose_cov = np.zeros(36)
+        pose_cov[_ORIENTATION_VARIANCES] = np.square(out.phi_std)
         odom = C.odometry_from_nav(out.nav, self.world_frame, self.slave_frame, origin=origin,
-                                   pose_covariance=pose_cov)
-        fix = C.fix_from_nav(out.nav, self.slave_frame)
+                                   pose_covariance=pose_cov, types=self.types)
+        fix = C.fix_from_nav(out.nav, self.slave_frame, types=self.types)
         st = status_from_output(out, self.status_name, self.hardware_id, self.filter_name,
-                                values)
+                                values, self.types)
         return odom, fix, st
 
     def build(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
