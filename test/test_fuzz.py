@@ -10,7 +10,6 @@
    inserted; resets and live parameter changes in between) never raises and never emits a
    non-finite number in any output field (xi may be inf: the Kalman filter's).
 """
-import dataclasses
 import math
 
 import numpy as np
@@ -262,7 +261,7 @@ configs = st.fixed_dictionaries({
 
 def _mutated(sample, field_index, value):
     fields = IMU_FIELDS if isinstance(sample, ImuSample) else NAV_FIELDS
-    return dataclasses.replace(sample, **{fields[field_index % len(fields)]: value})
+    return sample._replace(**{fields[field_index % len(fields)]: value})
 
 
 def _random_sample(kind, t, a, b):
@@ -289,7 +288,7 @@ def _script(ops):
                 script[i:] = [e for e in script[i:] if not (
                     e[0] == "event" and e[1] != "slave_imu" and t0 <= e[2].t <= t0 + op[1])]
             else:                   # one stream's clock jumps from here on
-                script[i:] = [("event", e[1], dataclasses.replace(e[2], t=e[2].t + op[2]))
+                script[i:] = [("event", e[1], e[2]._replace(t=e[2].t + op[2]))
                               if e[0] == "event" and (e[1] == "slave_imu") == op[1] else e
                               for e in script[i:]]
         elif op[0] == "insert":
@@ -298,9 +297,9 @@ def _script(ops):
         elif op[0] in ("stamp", "zero_stamp", "field") and entry[0] == "event":
             kind, s = entry[1], entry[2]
             if op[0] == "stamp":
-                s = dataclasses.replace(s, t=s.t + op[1])
+                s = s._replace(t=s.t + op[1])
             elif op[0] == "zero_stamp":
-                s = dataclasses.replace(s, t=0.0)
+                s = s._replace(t=0.0)
             else:
                 s = _mutated(s, op[1], op[2])
             script[i] = ("event", kind, s)

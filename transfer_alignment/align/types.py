@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from enum import Enum
+from typing import NamedTuple
 
 import numpy as np
 
@@ -18,18 +19,17 @@ class AlignmentState(str, Enum):
     FAILED = "FAILED"
 
 
-@dataclass(frozen=True)
-class ImuSample:
+class ImuSample(NamedTuple):
     """One IMU rate sample: the averages over (previous stamp, t] of the angular rate (rad/s)
-    and specific force (m/s^2), FLU body axes; ``t`` in s."""
+    and specific force (m/s^2), FLU body axes; ``t`` in s.  (A named tuple: one is made per
+    message, and it is the cheapest immutable record.)"""
 
     t: float
     gyro_flu: np.ndarray
     accel_flu: np.ndarray
 
 
-@dataclass(frozen=True)
-class MasterNavSample:
+class MasterNavSample(NamedTuple):
     """The master's navigation solution at stamp ``t`` (s): attitude quaternion xyzw FLU body ->
     ENU, velocity in ENU (m/s), geodetic position (rad, rad, m above the WGS-84 ellipsoid)."""
 
