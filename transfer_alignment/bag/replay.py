@@ -110,6 +110,7 @@ def _play(session, reader, selected, classes, types, start_ns, end_ns, rate, loo
 
     from transfer_alignment.ros.convert import stamp_from_ns
     from transfer_alignment.ros.qos import sensor_publisher_qos
+    from transfer_alignment.ros.runtime import FLUSH_TIMEOUT_S, flush
 
     node = session.node("transfer_alignment_replay")
     stop = session.stop
@@ -159,6 +160,8 @@ def _play(session, reader, selected, classes, types, start_ns, end_ns, rate, loo
         if not loop:
             break
     wall = time.perf_counter() - wall_start
+    if not flush(node):   # a reliable subscriber gets the last messages before the exit
+        log(f"not every subscriber acknowledged the last messages within {FLUSH_TIMEOUT_S} s")
     stats = ReplayStats(published, passes, (end_ns - start_ns) / 1e9, wall,
                         session.signal_name)
     log(f"published {published} messages in {wall:.1f} s ({passes} complete "
