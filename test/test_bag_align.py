@@ -1,7 +1,6 @@
 """align-bag against independent references: on a bag of a simulated flight it gives the
 aligner's own estimates on that flight (fed without messages or bags), and on the bundled demo
 flight it reaches ALIGNED with estimates near the truth beside the bag."""
-import dataclasses
 import math
 import subprocess
 import sys
@@ -9,6 +8,7 @@ import sys
 import numpy as np
 import pytest
 
+from test_bag_roundtrip import read_back
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.bag import align, demo_bag, make
@@ -30,7 +30,7 @@ def test_align_bag_gives_the_aligners_estimates_on_the_simulated_flight(tmp_path
     result = align.align_bag(bag, tmp_path / "out", params, node)
     flight = simulate(scenario, seed=7)
     assert params == {**params, **installation_params(flight.truth)}
-    events = ((kind, dataclasses.replace(s, t=float(make.bag_seconds(0, [t])[0])))
+    events = ((kind, s._replace(t=float(make.bag_seconds(0, [t])[0])))
               for kind, t, s in flight.events())
     reference = Aligner(params).run(events)
     assert [o.t for o in result.outputs] == [o.t for o in reference]
@@ -39,6 +39,32 @@ def test_align_bag_gives_the_aligners_estimates_on_the_simulated_flight(tmp_path
         np.testing.assert_allclose(a.phi_enu, b.phi_enu, rtol=0, atol=1e-13)
         np.testing.assert_allclose(a.gyro_bias_flu, b.gyro_bias_flu, rtol=0, atol=1e-9 * DEG_H)
         np.testing.assert_allclose(a.accel_bias_flu, b.accel_bias_flu, rtol=0, atol=1e-13)
+
+
+def test_shadow_filters_are_written_as_each_filter_alone_would_give(tmp_path):
+    """shadow_filters: the output bag holds alignment/<filter>/... for each shadow, equal to
+    align-bag run with that filter as the main one; the main outputs are unchanged."""
+    scenario = {"extends": "short", "duration_s": 12.0, "align_duration_s": 10.0}
+    bag, _, _ = make.make_bag(scenario, 5, tmp_path / "flight", start_time_s=0.0)
+    params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})
+    side = align.align_bag(bag, tmp_path / "side", params, {**node, "shadow_filters": "kf,hinf"})
+    main = align.align_bag(bag, tmp_path / "main", params, node)
+    written = read_back(tmp_path / "side")
+    assert set(side.shadow_outputs) == {"kf", "hinf"} - {params["filter"]}
+    assert [o.phi_enu.tolist() for o in side.outputs] == [o.phi_enu.tolist()
+                                                          for o in main.outputs]
+    for name, outs in side.shadow_outputs.items():
+        alone = align.align_bag(bag, tmp_path / name, {**params, "filter": name}, node)
+        assert len(outs) == len(alone.outputs) > 50
+        mis = written[f"/alignment/{name}/misalignment"]
+        xi = written[f"/alignment/{name}/xi"]
+        assert len(mis) == len(xi) == len(outs)
+        for (_, m), (_, x), a in zip(mis, xi, alone.outputs):
+            assert (m.vector.x, m.vector.y, m.vector.z) == tuple(a.phi_enu)
+            assert x.data == a.xi or (math.isnan(x.data) and math.isnan(a.xi))
+        gyro = written[f"/alignment/{name}/gyro_bias"][-1][1].vector
+        assert (gyro.x, gyro.y, gyro.z) == tuple(alone.outputs[-1].gyro_bias_flu)
+    assert "filters side by side" in align.summary(side)
 
 
 @pytest.fixture(scope="module")

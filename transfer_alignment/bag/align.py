@@ -11,8 +11,10 @@ the stamps and the per-topic order.
 
 Outputs: the seven topics of ``OUTPUT_TOPICS`` at every epoch, stamped at the epoch (the slave
 stamp) with log time = stamp, and ``/diagnostics`` (a DiagnosticArray of the status) at the
-first epoch of every ``diagnostics_period_s`` of bag time, as the node's timer; all under
-``namespace``.  The status's input ages are taken at the epoch's stamp.
+first epoch of every ``diagnostics_period_s`` of bag time, as the node's timer; with the node
+parameter ``shadow_filters``, each shadow filter's estimates under ``alignment/<filter>/`` as
+the node publishes them; all under ``namespace``.  The status's input ages are taken at the
+epoch's stamp.
 
 Topics: the contract's relative names resolved under ``namespace`` (default '/'), or any bag
 topic remapped onto them (``{"/imu/data": "slave/imu"}``).  A bag without slave/imu,
@@ -120,7 +122,8 @@ class AlignBagResult:
     """What an align-bag run did: the aligner ``outputs``, the ``intake`` (its counters), the
     ``topics`` used ({contract: bag topic}), the number of input ``messages`` read, the bag
     time they span (``span_s``), the wall time (``elapsed_s``) and the output bag with the
-    number of messages ``written``; the aligner ``params`` and the ``node_params``."""
+    number of messages ``written``; the aligner ``params`` and the ``node_params``; the
+    outputs of each shadow filter (``shadow_filters``) in ``shadow_outputs``."""
 
     outputs: list
     intake: Any
@@ -133,6 +136,7 @@ class AlignBagResult:
     params: dict
     node_params: dict
     ignored_params: list = field(default_factory=list)
+    shadow_outputs: dict = field(default_factory=dict)
 
     @property
     def real_time_factor(self) -> float:
@@ -150,11 +154,11 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
     the rest); ``node_params``: the alignment node's own (intake frames and axes,
     ``diagnostics_period_s``; defaults for the rest)."""
     from transfer_alignment.align import params as P
-    from transfer_alignment.align.aligner import Aligner
+    from transfer_alignment.align.shadow import SideBySide, parse_shadow_filters
     from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
     from transfer_alignment.ros.convert import MessageTypes
     from transfer_alignment.ros.intake import MessageIntake
-    from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
+    from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder, shadow_topics
     from transfer_alignment.ros.qos import output_qos
 
     from . import cdr
@@ -169,7 +173,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         by_bag = {bag: contract for contract, bag in topics.items()}
         counts = {c.topic: c.msgcount for c in reader.connections}
         total = sum(counts[t] for t in by_bag)
-        aligner = Aligner(params)
+        shadows = parse_shadow_filters(node_params["shadow_filters"], params["filter"])
+        aligner = SideBySide(params, shadows)
         intake = MessageIntake(aligner, node_params)
         handler = {"slave/imu": intake.on_slave_imu, "master/odometry": intake.on_master_odometry,
                    "master/fix": intake.on_master_fix, "master/imu": intake.on_master_imu}
@@ -179,6 +184,7 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                                 node_params["slave_frame"], params["filter"],
                                 MessageTypes(**cdr.MESSAGE_CLASSES))
         outputs: list = []
+        shadow_outputs: dict[str, list] = {name: [] for name in shadows}
         first_ns = last_ns = None
         n = 0
         with io.BagWriter(out_path, storage) as bag:
@@ -188,6 +194,11 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                      for name, (topic, cls) in OUTPUT_TOPICS.items()]
             diag_conn = bag.add_topic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
                                       qos)
+            shadow_conns = {
+                name: [(field, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls),
+                                             qos), cdr.encoder(io.type_string(cls)))
+                       for field, (topic, cls) in shadow_topics(name).items()]
+                for name in shadows}
             next_diag_ns = None
 
             def write(outs: list) -> None:
@@ -204,6 +215,14 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                         bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
                         next_diag_ns = log_ns + diag_period_ns
                     outputs.append(out)
+                for name, outs_of in aligner.take_shadow_outputs().items():
+                    for out in outs_of:
+                        est = builder.estimates(out)
+                        st = est.misalignment.header.stamp
+                        log_ns = st.sec * NS_PER_S + st.nanosec
+                        for field, conn, encode in shadow_conns[name]:
+                            bag.write_raw(conn, log_ns, encode(getattr(est, field)))
+                    shadow_outputs[name] += outs_of
 
             stream = io.messages(reader, list(by_bag))
             if progress:
@@ -235,7 +254,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
             written = bag.count
     span = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
     return AlignBagResult(outputs, intake, topics, n, span, time.perf_counter() - t_start,
-                          out_path, written, params, node_params)
+                          out_path, written, params, node_params,
+                          shadow_outputs=shadow_outputs)
 
 
 # ---------------------------------------------------------------------------- summary
@@ -270,7 +290,7 @@ def summary(result: AlignBagResult, truth=None) -> str:
     lines.append(f"filter {result.params['filter']}")
     if truth is not None:
         lines.append(estimate_table(outs, _FlightTruth(truth)))
-        return "\n".join(lines)
+        return "\n".join(lines + _side_by_side(result))
     final = outs[-1]
     rows = []
     for i, ax in enumerate("xyz"):
@@ -289,7 +309,27 @@ def summary(result: AlignBagResult, truth=None) -> str:
     lines.append(f"state {final.state.value} at t = {final.t - t0:.1f} s; ALIGNED after "
                  + ("never" if t_aligned is None else f"{t_aligned - t0:.1f} s")
                  + f"; xi = {final.xi:.3g}")
-    return "\n".join(lines)
+    return "\n".join(lines + _side_by_side(result))
+
+
+def _side_by_side(result: AlignBagResult) -> list[str]:
+    """The final estimates of the main filter and of each shadow filter, one line each."""
+    from transfer_alignment.eval.run import ARCMIN, DEG_H
+
+    if not result.shadow_outputs:
+        return []
+    runs = {result.params["filter"] + " (main)": result.outputs, **result.shadow_outputs}
+    lines = ["filters side by side, final estimates: misalignment E N U (arcmin), "
+             "gyro bias x y z (deg/h)"]
+    for name, outs in runs.items():
+        if not outs:
+            lines.append(f"  {name:<14} no output")
+            continue
+        o = outs[-1]
+        lines.append(f"  {name:<14} {o.state.value:<13} "
+                     + " ".join(f"{v:8.3f}" for v in o.phi_enu / ARCMIN) + "   "
+                     + " ".join(f"{v:8.3f}" for v in o.gyro_bias_flu / DEG_H))
+    return lines
 
 
 class _FlightTruth:

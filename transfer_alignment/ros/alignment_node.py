@@ -42,7 +42,7 @@ from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 from .diagnostics import DiagnosticsPublisher, status, status_name
 from .intake import (INTAKE_PARAMETERS, MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
                      MessageIntake)
-from .outputs import OUTPUT_TOPICS, OutputBuilder
+from .outputs import OUTPUT_TOPICS, SHADOW_FIELDS, OutputBuilder, shadow_topics
 from .parameters import NodeParameters
 from .qos import SENSOR_DEPTH, input_qos, output_qos
 from .runtime import EXECUTOR_PARAMETER, run_node
@@ -64,8 +64,6 @@ NODE_PARAMETERS: tuple[Param, ...] = (
     EXECUTOR_PARAMETER,
 )
 
-#: The estimate topics a shadow filter publishes under alignment/<filter>/.
-SHADOW_FIELDS = ("misalignment", "gyro_bias", "accel_bias", "xi")
 #: The inputs without which nothing is aligned.
 REQUIRED_INPUTS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX)
 
@@ -92,10 +90,8 @@ class AlignmentNode(Node):
                              for field, (topic, kind) in OUTPUT_TOPICS.items()
                              if field != "status"}
         self._shadow_pubs = {
-            name: {f: self.create_publisher(OUTPUT_TOPICS[f][1],
-                                            OUTPUT_TOPICS[f][0].replace("alignment/",
-                                                                        f"alignment/{name}/"),
-                                            qos) for f in SHADOW_FIELDS}
+            name: {f: self.create_publisher(kind, topic, qos)
+                   for f, (topic, kind) in shadow_topics(name).items()}
             for name in shadows}
         sensor = input_qos(v["input_queue_depth"])
         self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)

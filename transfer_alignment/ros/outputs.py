@@ -62,6 +62,17 @@ OUTPUT_TOPICS: dict[str, tuple[str, type]] = {
 }
 
 
+#: The estimate topics a shadow filter publishes under alignment/<filter>/.
+SHADOW_FIELDS = ("misalignment", "gyro_bias", "accel_bias", "xi")
+
+
+def shadow_topics(filter_name: str) -> dict[str, tuple[str, type]]:
+    """Field -> (topic, message type) of a shadow filter's estimates: the contract's
+    ``alignment/<x>`` topics of :data:`SHADOW_FIELDS` as ``alignment/<filter>/<x>``."""
+    return {f: (OUTPUT_TOPICS[f][0].replace("alignment/", f"alignment/{filter_name}/", 1),
+                OUTPUT_TOPICS[f][1]) for f in SHADOW_FIELDS}
+
+
 class OutputBuilder:
     """Builds :class:`OutputMessages`.  ``params``: the intake's frame parameters (missing
     ones take their defaults); ``status_name`` / ``hardware_id``: the REP-107 name and id of the
