@@ -80,10 +80,11 @@ def estimate_table(outputs: list[AlignmentOutput], flight) -> str:
     for i, ax in enumerate(("east", "north", "up")):
         rows.append((f"attitude error {ax} (arcmin)", math.nan, final.phi_std[i] / ARCMIN,
                      0.0, errors.attitude_enu[-1, i] / ARCMIN))
-    lines = [f"{rows[0][0]:<28}{rows[0][1]:>11}{rows[0][2]:>10}{rows[0][3]:>10}{rows[0][4]:>10}"]
+    w = max(len(r[0]) for r in rows) + 2
+    lines = [f"{rows[0][0]:<{w}}{rows[0][1]:>11}{rows[0][2]:>10}{rows[0][3]:>10}{rows[0][4]:>10}"]
     for name, est, sd, tru, err in rows[1:]:
         e = "" if math.isnan(est) else f"{est:11.4f}"
-        lines.append(f"{name:<28}{e:>11}{sd:10.4f}{tru:10.4f}{err:10.4f}")
+        lines.append(f"{name:<{w}}{e:>11}{sd:10.4f}{tru:10.4f}{err:10.4f}")
     t_aligned = metrics.first_time_in_state(outputs, AlignmentState.ALIGNED)
     t0 = outputs[0].t
     lines.append(f"state {final.state.value} at t = {final.t - t0:.1f} s; ALIGNED after "
