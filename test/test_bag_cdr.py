@@ -76,9 +76,9 @@ def test_fast_imu_decoding_equals_rosbags(stamp, frame, v):
     _decoded_equal(m, "sensor_msgs/msg/Imu")
 
 
-@SETTINGS
-@given(STAMPS, TEXT, TEXT, st.lists(FLOATS, min_size=85, max_size=85))
-def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
+def _odometry(stamp, frame, child, v) -> Odometry:
+    """An Odometry with every field from ``v`` (85 floats: pose, its covariance, twist, its
+    covariance)."""
     m = Odometry()
     m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, frame, child
     p, o = m.pose.pose.position, m.pose.pose.orientation
@@ -87,7 +87,13 @@ def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
     t = m.twist.twist
     t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = v[43:49]
     m.twist.covariance = v[49:85]
-    _decoded_equal(m, "nav_msgs/msg/Odometry")
+    return m
+
+
+@SETTINGS
+@given(STAMPS, TEXT, TEXT, st.lists(FLOATS, min_size=85, max_size=85))
+def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
+    _decoded_equal(_odometry(stamp, frame, child, v), "nav_msgs/msg/Odometry")
 
 
 @SETTINGS
@@ -140,15 +146,7 @@ def test_vector3_stamped_and_float64_encoding_round_trips(stamp, frame, v, x):
 @SETTINGS
 @given(STAMPS, TEXT, TEXT, st.lists(FLOATS, min_size=85, max_size=85))
 def test_odometry_encoding_round_trips(stamp, frame, child, v):
-    m = Odometry()
-    m.header.stamp, m.header.frame_id, m.child_frame_id = stamp, frame, child
-    p, o = m.pose.pose.position, m.pose.pose.orientation
-    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v[0:7]
-    m.pose.covariance = v[7:43]
-    t = m.twist.twist
-    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = v[43:49]
-    m.twist.covariance = v[49:85]
-    _round_trip(m)
+    _round_trip(_odometry(stamp, frame, child, v))
 
 
 @SETTINGS
