@@ -96,18 +96,24 @@ def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
     _decoded_equal(_odometry(stamp, frame, child, v), "nav_msgs/msg/Odometry")
 
 
-@SETTINGS
-@given(STAMPS, TEXT, st.integers(-2, 2), st.integers(0, 15), st.lists(FLOATS, min_size=12,
-                                                                       max_size=12),
-       st.integers(0, 3))
-def test_fast_nav_sat_fix_decoding_equals_rosbags(stamp, frame, status, service, v, cov_type):
+def _fix(stamp, frame, status, service, v, cov_type) -> NavSatFix:
+    """A NavSatFix with every field given (``v``: latitude, longitude, altitude, then the 9
+    position covariance entries)."""
     m = NavSatFix()
     m.header.stamp, m.header.frame_id = stamp, frame
     m.status.status, m.status.service = status, service
     m.latitude, m.longitude, m.altitude = v[0:3]
     m.position_covariance = v[3:12]
     m.position_covariance_type = cov_type
-    _decoded_equal(m, "sensor_msgs/msg/NavSatFix")
+    return m
+
+
+@SETTINGS
+@given(STAMPS, TEXT, st.integers(-2, 2), st.integers(0, 15), st.lists(FLOATS, min_size=12,
+                                                                       max_size=12),
+       st.integers(0, 3))
+def test_fast_nav_sat_fix_decoding_equals_rosbags(stamp, frame, status, service, v, cov_type):
+    _decoded_equal(_fix(stamp, frame, status, service, v, cov_type), "sensor_msgs/msg/NavSatFix")
 
 
 def test_big_endian_cdr_goes_to_rosbags():
@@ -153,13 +159,7 @@ def test_odometry_encoding_round_trips(stamp, frame, child, v):
 @given(STAMPS, TEXT, st.integers(-2, 2), st.integers(0, 15),
        st.lists(FLOATS, min_size=12, max_size=12), st.integers(0, 3))
 def test_nav_sat_fix_encoding_round_trips(stamp, frame, status, service, v, cov_type):
-    m = NavSatFix()
-    m.header.stamp, m.header.frame_id = stamp, frame
-    m.status.status, m.status.service = status, service
-    m.latitude, m.longitude, m.altitude = v[0:3]
-    m.position_covariance = v[3:12]
-    m.position_covariance_type = cov_type
-    _round_trip(m)
+    _round_trip(_fix(stamp, frame, status, service, v, cov_type))
 
 
 STATUS = st.builds(
