@@ -189,8 +189,9 @@ class Aligner:
 
     ``params``: overrides of align/params.py (validated; ParameterError names a bad one).
     Feed it with :meth:`add_slave_imu`, :meth:`add_master_nav` and optionally
-    :meth:`add_master_imu`; each returns the outputs of the epochs it completed. :attr:`state`, :attr:`reason` and :meth:`diagnostics` tell where it stands
-    between outputs (before the first one, after a restart).
+    :meth:`add_master_imu`; each returns the outputs of the epochs it completed.
+    :attr:`state`, :attr:`reason` and :meth:`diagnostics` tell where it stands between outputs
+    (before the first one, after a restart).
     """
 
     def __init__(self, params: dict | None = None):
@@ -1059,7 +1060,8 @@ class Aligner:
         sd = self._std_si()
         C_s, v_s = self._corrected_open_loop(sins.C_b_n, sins.v_enu)
         lat, lon = sins.lat, sins.lon
-        if self.params["correction"] == "open_loop" and self._state != AlignmentState.FREE_INERTIAL:
+        if (self.params["correction"] == "open_loop"
+                and self._state != AlignmentState.FREE_INERTIAL):
             lat, lon = lat - x[0], lon - x[1]
         phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[4:7]) @ self._R_applied)
         gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[9:12]

@@ -3,9 +3,10 @@ synchronised input stream, so the paper's comparison runs live on the user's own
 
 :class:`SideBySide` has the Aligner's intake interface (``add_slave_imu``, ``add_master_nav``,
 ``add_master_imu``, ``flush``, ``reset``, ``set_params``, ``counters``, ``last_rejection``,
-``state``, ``reason``, ``diagnostics``): it returns the main aligner's outputs, exactly as if it were alone, and keeps the
-shadows' outputs for :meth:`take_shadow_outputs`. Each shadow is a full Aligner (strapdown,
-filter, feedback of its own), so each costs as much CPU as the main one.
+``state``, ``reason``, ``diagnostics``): it returns the main aligner's outputs, exactly as if
+it were alone, and keeps the shadows' outputs for :meth:`take_shadow_outputs`.  Each shadow
+is a full Aligner (strapdown, filter, feedback of its own), so each costs as much CPU as the
+main one.
 """
 from __future__ import annotations
 

@@ -85,10 +85,11 @@ EXTRA_UNITS = {quantity: unit for quantity, unit, _ in EXTRA_ERRORS.values()}
 
 def extra_errors(out: AlignmentOutput, truth, mounting_rpy_deg) -> dict[str, list[float]]:
     """Errors (estimate minus truth) of the model options' extra estimates in ``out``,
-    {quantity: values in :data:`EXTRA_UNITS`}: the mounting (rotation vector of the true slave-to-master
-    rotation to the estimated one, FLU, from the configured ``mounting_rpy_deg``), the flexure
-    angles at the output's stamp (FLU), the master latency and the lever arm (master body
-    FLU).  Only the estimates ``out`` carries."""
+    {quantity: values in :data:`EXTRA_UNITS`}: the mounting (rotation vector, slave body FLU,
+    from the true slave-to-master rotation to the estimated one; the estimate is relative to
+    the configured ``mounting_rpy_deg``, deg), the flexure angles at the output's stamp (slave
+    body FLU), the master latency and the lever arm (master body FLU).  Only the estimates
+    ``out`` carries."""
     errors: dict[str, list[float]] = {}
     for key, (name, _, unit) in EXTRA_ERRORS.items():
         if key not in out.extra:
