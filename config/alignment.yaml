@@ -2,7 +2,7 @@
 # (`--ros-args --params-file`, the launch file) and so does the offline command
 # (`transfer-alignment align-bag --params-file`), with the same names.
 # Generated from the table in transfer_alignment/align/params.py by
-# `python -m transfer_alignment.ros.parameters config/alignment.yaml`; change values here,
+# `python -m transfer_alignment.ros.config config/alignment.yaml`; change values here,
 # names and descriptions there.
 /**:
   ros__parameters:

@@ -370,7 +370,7 @@ def test_a_corrupted_filter_fails_with_the_previous_estimates_and_restarts(corru
     k = len(events) // 2
     al = Aligner()
     before = feed(al, events[:k])
-    f = al._filter
+    f = al.loop.filter
     update = f.update
 
     def corrupting_update(z, H, R):

@@ -134,7 +134,7 @@ def _config_sections():
 def test_shipped_config_equals_the_table():
     from transfer_alignment.ros.config import config_text
 
-    hint = "regenerate: python -m transfer_alignment.ros.parameters config/alignment.yaml"
+    hint = "regenerate: python -m transfer_alignment.ros.config config/alignment.yaml"
     data = yaml.safe_load(CONFIG.read_text())
     sections = _config_sections()
     assert list(data) == list(sections), hint

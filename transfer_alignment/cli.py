@@ -9,19 +9,7 @@ import argparse
 import sys
 
 from transfer_alignment.align.params import ParameterError
-
-
-def _parse_overrides(items: list[str]) -> dict:
-    """``-p name:=value`` pairs (ROS style) to a dict; values parsed as YAML scalars/lists."""
-    import yaml
-
-    out = {}
-    for item in items:
-        if ":=" not in item:
-            raise SystemExit(f"error: -p expects name:=value, got {item!r}")
-        name, value = item.split(":=", 1)
-        out[name.strip()] = yaml.safe_load(value)
-    return out
+from transfer_alignment.overrides import parse_overrides
 
 
 def _add_simulation_args(p: argparse.ArgumentParser) -> None:
@@ -36,7 +24,7 @@ def _add_simulation_args(p: argparse.ArgumentParser) -> None:
 def _cmd_simulate(args) -> int:
     from transfer_alignment.eval import run
 
-    overrides = _parse_overrides(args.param)
+    overrides = parse_overrides(args.param)
     params = run.load_params(args.params_file, overrides)
     return run.simulate_and_align(args.scenario, args.seed, params, overrides)
 
@@ -66,7 +54,7 @@ def _cmd_align_bag(args) -> int:
         from transfer_alignment.bag import align, io, make
 
         params, node_params, ignored = align.load_parameters(args.params_file,
-                                                             _parse_overrides(args.param))
+                                                             parse_overrides(args.param))
         remap = io.parse_remaps(args.remap, args.namespace)
         truth = None
         truth_file = args.truth or (None if args.no_truth else make.truth_path(args.input))
@@ -209,7 +197,7 @@ def _cmd_demo(args) -> int:
     from transfer_alignment.ros.demo import run_demo
 
     return run_demo(args.scenario, args.seed, args.rate, args.params_file,
-                    _parse_overrides(args.param))
+                    parse_overrides(args.param))
 
 
 def build_parser() -> argparse.ArgumentParser:

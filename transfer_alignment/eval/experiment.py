@@ -33,6 +33,7 @@ import numpy as np
 from transfer_alignment.align import params as P
 from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.nav import attitude as att
+from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.nav.strapdown import Strapdown
 from transfer_alignment.sim import load_scenario, simulate
 from transfer_alignment.sim.scenario import NavTrack
@@ -498,14 +499,12 @@ def main(args) -> int:
     ``args``: ``scenario``, ``groups``, ``output``, ``param`` ("name:=value" strings) and
     optionally ``jobs``, ``methods`` (comma-separated), ``align_s``, ``free_s``,
     ``no_figures``."""
-    from transfer_alignment.cli import _parse_overrides
-
     methods = getattr(args, "methods", None)
     config = Config(scenario=args.scenario, groups=int(args.groups),
                     methods=tuple(m.strip() for m in methods.split(",")) if methods
                     else ALL_METHODS,
                     align_s=getattr(args, "align_s", None), free_s=getattr(args, "free_s", None),
-                    overrides=_parse_overrides(args.param or []),
+                    overrides=parse_overrides(args.param or []),
                     jobs=int(getattr(args, "jobs", 2) or 1))
     try:
         results, info = run_experiment(config, progress=True)

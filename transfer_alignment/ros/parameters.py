@@ -18,13 +18,12 @@ extra :class:`Param` objects: topic and frame names, ...):
   ParameterError also refuses the change) or ``on_node_change`` (extra names) before they apply.
 
 The params file (``config/alignment.yaml``) is written from the same table by
-:func:`params_file_text` (``python -m transfer_alignment.ros.parameters [PATH]`` regenerates it)
+:func:`params_file_text` (``python -m transfer_alignment.ros.config [PATH]`` regenerates it)
 and read without rclpy by :func:`read_params_file`.
 """
 from __future__ import annotations
 
 import re
-import sys
 import textwrap
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -174,7 +173,7 @@ _HEADER = """\
 # (`--ros-args --params-file`, the launch file) and so does the offline command
 # (`transfer-alignment align-bag --params-file`), with the same names.
 # Generated from the table in transfer_alignment/align/params.py by
-# `python -m transfer_alignment.ros.parameters config/alignment.yaml`; change values here,
+# `python -m transfer_alignment.ros.config config/alignment.yaml`; change values here,
 # names and descriptions there.
 """
 
@@ -242,21 +241,3 @@ def read_params_file(path: str | Path, node_name: str | None = None) -> dict[str
         if (key == "/**" if node_name is None else _node_pattern(str(key)).fullmatch(node_name)):
             out.update(_flatten(section["ros__parameters"]))
     return out
-
-
-def main(argv: Sequence[str] | None = None) -> int:
-    """``python -m transfer_alignment.ros.parameters [PATH]``: write the shipped params file
-    (ros/config.py: the table and every node's own parameters, at their defaults) to PATH
-    (default config/alignment.yaml)."""
-    from .config import config_text
-
-    args = list(sys.argv[1:] if argv is None else argv)
-    path = Path(args[0] if args else "config/alignment.yaml")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(config_text())
-    print(f"wrote {path} ({len(PARAMETERS)} aligner parameters and the nodes' own)")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())

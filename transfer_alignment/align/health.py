@@ -1,0 +1,95 @@
+"""Health and consistency tests of one error-state loop (align/loop.py), each returning
+``(counter, reason)`` of a failure or None: the covariance itself (finite, positive variances,
+symmetric), the innovations over time (divergence, condition (33)/(43) failing), and the
+slave's gravity direction.  The counters are the ``filter_failures_<kind>`` and
+``slave_frame_faults`` of the aligner's Robustness list (align/aligner.py)."""
+from __future__ import annotations
+
+from collections import deque
+
+import numpy as np
+
+from .units import HALF_G
+
+Failure = tuple[str, str]
+
+
+def covariance_fault(x: np.ndarray, P: np.ndarray, max_asymmetry: float) -> Failure | None:
+    """x or P not finite, P with a negative variance or not symmetric within
+    ``max_asymmetry`` (of its largest variance); None when healthy."""
+    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+        return "filter_failures_non_finite", "filter state or P not finite"
+    d = np.diag(P)
+    if d.min() < 0.0:
+        return ("filter_failures_not_positive",
+                f"P has a negative variance ({d.min():.3g}, state {int(d.argmin())})")
+    asym = float(np.abs(P - P.T).max()) / max(float(d.max()), 1e-300)
+    if asym > max_asymmetry:
+        return ("filter_failures_asymmetric", f"P not symmetric (|P - P^T| {asym:.3g} of "
+                "the largest variance, beyond max_covariance_asymmetry)")
+    return None
+
+
+class Consistency:
+    """The innovations of one filter over time: a divergence (mean NIS per measurement over
+    ``divergence_window_s`` beyond ``divergence_nis``) or (33)/(43) failing on every update
+    for ``max_positivity_failure_s``."""
+
+    def __init__(self):
+        #: (t s, nis / m) of the updates within the divergence window.
+        self._nis_window: deque[tuple[float, float]] = deque()
+        self._t_updates0: float | None = None
+        self._positivity_since: float | None = None
+
+    def check(self, t: float, diag, p: dict) -> Failure | None:
+        """After the update at ``t`` (s) with the filter's ``diag`` (filters/base.py), under
+        the parameters ``p``."""
+        if not (diag.positivity_failed or diag.fallback):
+            self._positivity_since = None
+        elif self._positivity_since is None:
+            self._positivity_since = t
+        limit = p["max_positivity_failure_s"]
+        if limit and self._positivity_since is not None and t - self._positivity_since >= limit:
+            return ("filter_failures_positivity", f"condition (33) failed on every update for "
+                    f"{t - self._positivity_since:.1f} s (xi {diag.xi:.4g})")
+        threshold, window = p["divergence_nis"], p["divergence_window_s"]
+        if threshold <= 0.0:
+            return None
+        w = self._nis_window
+        w.append((t, diag.normalised_innovation_sq / len(diag.innovation)))
+        while w[0][0] <= t - window:
+            w.popleft()
+        if self._t_updates0 is None:
+            self._t_updates0 = t
+        if t - self._t_updates0 < window:
+            return None
+        mean = sum(v for _, v in w) / len(w)
+        if not mean <= threshold:
+            return ("filter_failures_divergence", f"innovations {mean:.3g} times their "
+                    f"expected size over {window:g} s (divergence_nis {threshold:g})")
+        return None
+
+
+class SlaveGravity:
+    """The slave's mean specific force over ``frame_check_window_s`` pointing down in ENU
+    (FRD data labelled FLU, a wrong mounting); windows start at ``t0`` (s)."""
+
+    def __init__(self, t0: float):
+        self._sum, self._n, self._t0 = 0.0, 0, t0
+
+    def check(self, t: float, f_up: float, window: float) -> Failure | None:
+        """One epoch at ``t`` (s) with the up component ``f_up`` (m/s^2, ENU) of its mean
+        specific force; ``window`` s (0: no check)."""
+        if window <= 0.0:
+            return None
+        self._sum += f_up
+        self._n += 1
+        if t - self._t0 < window:
+            return None
+        mean = self._sum / self._n
+        self._sum, self._n, self._t0 = 0.0, 0, t
+        if mean < -HALF_G:
+            return ("slave_frame_faults", f"slave IMU specific force points down in ENU (up "
+                    f"{mean:.2f} m/s^2 over {window:g} s): FRD data labelled FLU (slave_frd) "
+                    "or a wrong mounting_rpy_deg?")
+        return None

@@ -1,0 +1,446 @@
+"""The error-state loop: slave strapdown -> error model -> filter epoch -> feedback (MODEL.md),
+one :class:`ErrorStateLoop` per alignment run, with its own model (state layout) and filter.
+
+The loop knows nothing of the input streams: the caller checks and pairs them (align/guards.py,
+align/pairing.py) and hands the loop each slave IMU sample (:meth:`ErrorStateLoop.step`) and,
+at each epoch, the master read at :meth:`ErrorStateLoop.master_time` of that epoch
+(:meth:`ErrorStateLoop.epoch`).  Several loops (other ``model``, ``filter``, noise parameters)
+can so run side by side on one synchronised stream; the loop owns no state machine, counter
+or verdict (align/machine.py, align/aligner.py).
+
+Frames: slave IMU samples arrive in FLU (the average over the interval ending at the stamp),
+the strapdown and the filter states run in RFU body axes (``x[0:2]`` latitude and longitude
+error rad, ``x[2:4]`` east and north velocity error m/s, ``x[4:7]`` misalignment phi rad
+(ENU), ``x[7:9]`` accelerometer bias m/s^2, ``x[9:12]`` gyro drift rad/s, then the extra
+states of model/augmented.py), the outputs are FLU again.
+"""
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from transfer_alignment.filters import make_filter
+from transfer_alignment.model import augmented as aug
+from transfer_alignment.model import error_model as em
+from transfer_alignment.nav import attitude as att
+from transfer_alignment.nav import earth
+from transfer_alignment.nav.strapdown import Strapdown, nav_rates
+
+from . import params as P
+from .health import Consistency, Failure, SlaveGravity, covariance_fault
+from .sync import MasterAt
+from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
+from .units import ARCMIN, DEG, DEG_H, MG
+from .verdict import Verdict
+
+
+def mounting_dcm_flu(mounting_rpy_deg) -> np.ndarray:
+    """C from slave body to master body (FLU) of a ``mounting_rpy_deg`` (roll, pitch, yaw, deg,
+    applied yaw first about the master's z, then y, then x)."""
+    r, pch, y = (np.asarray(mounting_rpy_deg, dtype=float) * DEG).tolist()
+    return Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+
+
+def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,
+                lever_arm_m: np.ndarray):
+    """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm r
+    (master FLU, m) and master body rate w (FLU, rad/s): v_s = v_m + C_m (w x r),
+    p_s = p_m + C_m r."""
+    r = lever_arm_m
+    if not r.any():
+        return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
+    w = gyro_m_flu
+    w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
+                      w[0] * r[1] - w[1] * r[0]])
+    v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
+    d_enu = C_m_flu @ r
+    r_m, r_n = earth.radii(m.lat)
+    lat = m.lat + d_enu[1] / (r_m + m.h)
+    lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
+    return v, lat, lon, m.h + d_enu[2]
+
+
+def state_scale(lat: float, h: float) -> np.ndarray:
+    """Filter units per SI unit of each state: position errors in m (not rad), velocity
+    m/s, attitude arcmin, accelerometer bias mg, gyro drift deg/h.
+
+    The filter runs on ``S x``: the SI states span 1e-7 rad to 1e-2 m/s, so P would have a
+    condition number near 1e11 and the inverses of the H-infinity filters (Eqs. 33, 43-46)
+    would lose most of their digits. The Kalman filter is invariant to this scaling; the
+    H-infinity cost is not, which is what ``hinf_weighting`` chooses."""
+    r_m, r_n = earth.radii(lat)
+    return np.array([r_m + h, (r_n + h) * math.cos(lat), 1.0, 1.0,
+                     1 / ARCMIN, 1 / ARCMIN, 1 / ARCMIN, 1 / MG, 1 / MG,
+                     1 / DEG_H, 1 / DEG_H, 1 / DEG_H])
+
+
+def initial_std_si(p: dict, lat: float) -> np.ndarray:
+    """Initial error standard deviations of the 12 paper states, SI units."""
+    r_m, r_n = earth.radii(lat)
+    return np.array([
+        p["init_position_std_m"] / r_m, p["init_position_std_m"] / (r_n * math.cos(lat)),
+        p["init_velocity_std_m_s"], p["init_velocity_std_m_s"],
+        p["init_level_std_deg"] * DEG, p["init_level_std_deg"] * DEG,
+        p["init_yaw_std_deg"] * DEG,
+        p["init_accel_bias_std_mg"] * MG, p["init_accel_bias_std_mg"] * MG,
+        *(3 * [p["init_gyro_bias_std_deg_h"] * DEG_H]),
+    ])
+
+
+def flexure_rfu(p: dict) -> tuple[np.ndarray, np.ndarray]:
+    """Flexure sigma (rad) and beta (rad/s) per slave body axis, RFU."""
+    return (np.abs(att.flu_to_rfu(np.asarray(p["flexure_sigma_deg"]) * DEG)),
+            np.abs(att.flu_to_rfu(p["flexure_beta_rad_s"])))
+
+
+def process_noise(p: dict) -> np.ndarray:
+    """Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s)."""
+    vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
+    arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
+    return np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+
+
+def measurement_noise(p: dict) -> np.ndarray:
+    """R of ``[V_s - V_m (east, north), yaw, pitch, roll]``, (m/s)^2 and rad^2."""
+    sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+    return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+
+
+class Epoch(NamedTuple):
+    """What one :meth:`ErrorStateLoop.epoch` did."""
+    #: (counter, reason) when the loop failed (the caller reports FAILED and restarts).
+    failure: Failure | None
+    #: predicted without a measurement update (no master given), the filter healthy.
+    coasted: bool = False
+    #: normalised innovation squared of the update (nan without one).
+    nis: float = math.nan
+    #: slave yaw (rad, ENU) and mean specific force over the epoch (ENU, m/s^2) after a
+    #: healthy filter epoch; None while free-inertial or failed.
+    yaw: float = math.nan
+    f_enu: np.ndarray | None = None
+
+
+class ErrorStateLoop:
+    """Strapdown, error model and filter of one alignment run.
+
+    ``params``: validated parameters (align/params.py: ``model``, ``filter``, the noises, ...);
+    the loop starts at the slave sample ``s`` (FLU) from the master ``m`` read at its stamp:
+    the strapdown at the master's attitude (times the mounting and the configured initial
+    error), velocity and position carried over the lever arm; P0 from the ``init_*`` stds.
+
+    Per slave sample, in stamp order: :meth:`step`; when it returns True, an epoch is due:
+    :meth:`epoch` with the master read at :meth:`master_time` (None when there is none to
+    use) and the master IMU rate of that time (or None).  :meth:`output` builds the output of
+    the latest epoch, :meth:`end_alignment` switches to free-inertial navigation.
+    """
+
+    def __init__(self, params: dict, s: ImuSample, m: MasterAt):
+        self.params = p = params
+        self.layout = L = aug.layout(p["model"], p["estimate_delay"], p["estimate_lever_arm"])
+        self._C_mount_configured_flu = mounting_dcm_flu(p["mounting_rpy_deg"])
+        # Nominal installation used by the measurement (updated by feedback of the extra states).
+        self._C_mount_flu = self._C_mount_configured_flu
+        self._lever_arm_m = np.asarray(p["lever_arm_m"], dtype=float)
+        #: master read at slave stamp + this (s): the fed-back delay estimate.
+        self.delay_s = 0.0
+        self._gyro_comp_rfu = [0.0, 0.0, 0.0]
+        self._accel_comp_rfu = [0.0, 0.0, 0.0]
+        self._R_applied = np.eye(3)
+        self._accel_sum_rfu = [0.0, 0.0, 0.0]
+        self._accel_n = 0
+        self._last_gyro_rfu = (0.0, 0.0, 0.0)
+        #: the latest update's diagnostics (filters/base.py), None before the first.
+        self.last_diag = None
+        self.free_inertial = False
+        #: innovation of the latest update (zero before the first), filter units.
+        self.innovation = np.zeros(em.N_MEAS)
+        self._consistency = Consistency()
+
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
+        phi0 = np.asarray(p["init_attitude_error_deg"]) * DEG
+        C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
+        gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
+        v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
+        self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
+        self._S = aug.scale(L, state_scale(lat, h))
+        sigma, beta = flexure_rfu(p)
+        std = aug.initial_std(L, initial_std_si(p, lat), p["init_mounting_std_deg"] * DEG,
+                              sigma, beta, p["init_delay_std_ms"] * 1e-3,
+                              p["init_lever_arm_std_m"])
+        self._P0 = np.diag((std * self._S) ** 2)
+        self.filter = make_filter(p["filter"], np.zeros(L.n), self._P0, **self._filter_kwargs())
+        #: stamps (s) of the latest slave sample, of the start and of the latest epoch.
+        self.t_prev = self.t_start = self._t_epoch = s.t
+        self._gravity = SlaveGravity(s.t)
+        #: the filter's (x, P) after the last healthy epoch, reported when it fails.
+        self.healthy: tuple[np.ndarray, np.ndarray] | None = (self.filter.x.copy(),
+                                                              self.filter.P.copy())
+        self.xi = float(self.filter.xi)
+
+    # ------------------------------------------------------------------ per sample
+    def master_time(self, t: float) -> float:
+        """The time of validity (s) at which the master is read for slave stamp ``t``."""
+        return t + self.delay_s
+
+    def step(self, s: ImuSample) -> bool:
+        """One slave sample (FLU, rad/s and m/s^2; after :attr:`t_prev`): bias compensation
+        ("-CP"), strapdown step; True when a filter epoch is due at its stamp."""
+        dt = s.t - self.t_prev
+        g, a = s.gyro_flu, s.accel_flu
+        gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
+        # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
+        gyro = (-g[1] - gc[0], g[0] - gc[1], g[2] - gc[2])
+        accel = (-a[1] - ac[0], a[0] - ac[1], a[2] - ac[2])
+        self.sins.step(s.t, gyro, accel)
+        self.t_prev = s.t
+        self._last_gyro_rfu = gyro
+        sa = self._accel_sum_rfu
+        sa[0] += accel[0]
+        sa[1] += accel[1]
+        sa[2] += accel[2]
+        self._accel_n += 1
+        return s.t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt
+
+    def nav_finite(self) -> bool:
+        """The strapdown's attitude, velocity and position all finite."""
+        sins = self.sins
+        q, v = sins.q, sins.v_enu
+        return math.isfinite(sins.lat + sins.lon + sins.h + float(v @ v) + float(q @ q))
+
+    def epoch(self, t: float, m: MasterAt | None,
+              gyro_m: tuple[float, float, float] | None) -> Epoch:
+        """The filter epoch at slave stamp ``t`` (s): discretise F over the interval since the
+        previous epoch, predict, and with the master ``m`` read at :meth:`master_time` of
+        ``t`` update (``gyro_m``: the master body rate FLU rad/s of that time, None without
+        one), feed back; health tests before and after.  Free-inertial: nothing but the
+        navigation check."""
+        T = t - self._t_epoch
+        self._t_epoch = t
+        sins = self.sins
+        if not self.nav_finite():
+            return Epoch(("filter_failures_non_finite", "slave navigation became non-finite"))
+        out = Epoch(None)
+        if not self.free_inertial:
+            C = sins.C_b_n
+            n = max(self._accel_n, 1)
+            accel_rfu = np.asarray(self._accel_sum_rfu) / n
+            f_enu = C @ accel_rfu
+            L = self.layout
+            p = self.params
+            sigma, beta = flexure_rfu(p)
+            F = aug.system_matrix(L, em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C),
+                                  beta)
+            G, Qc = aug.noise(L, em.noise_input_matrix(C), process_noise(p), sigma, beta,
+                              p["delay_random_walk_ms_rt_s"] * 1e-3)
+            Phi, Qd = aug.discretise(L, F, G, Qc, T)
+            S = self._S
+            self.filter.predict(Phi * (S[:, None] / S[None, :]), Qd * (S[:, None] * S[None, :]))
+            failure = self._health()
+            coasted = failure is None and m is None
+            if failure is None and m is not None:
+                failure = self._update(t, m, gyro_m, accel_rfu)
+            failure = failure or self._gravity.check(t, float(f_enu[2]),
+                                                     p["frame_check_window_s"])
+            if failure:
+                return Epoch(failure, coasted)
+            self.healthy = (self.filter.x.copy(), self.filter.P.copy())
+            updated = m is not None and self.last_diag is not None
+            out = Epoch(None, coasted,
+                        self.last_diag.normalised_innovation_sq if updated else math.nan,
+                        math.atan2(-C[0, 1], C[1, 1]), f_enu)
+        self._accel_sum_rfu = [0.0, 0.0, 0.0]
+        self._accel_n = 0
+        return out
+
+    # ------------------------------------------------------------------ filter
+    def _health(self) -> Failure | None:
+        f = self.filter
+        return covariance_fault(f.x, f.P, self.params["max_covariance_asymmetry"])
+
+    def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
+        """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
+        master rate ``gyro_m`` (FLU rad/s or None: the slave's through the mounting) and the
+        slave's mean specific force over the epoch ``accel_rfu`` (m/s^2, RFU); (counter,
+        reason) of a failed filter (nothing fed back then), None otherwise."""
+        sins = self.sins
+        p = self.params
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
+        gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
+                      else self._C_mount_flu @ gyro_s_flu)
+        v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
+        C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
+        # The states describe the strapdown as it runs (corrected by feedback or not).
+        z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                              p["attitude_measurement"])
+        L = self.layout
+        if L.extra:
+            v_dot = omega = None
+            if L.delay is not None:
+                v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h,
+                                  self._last_gyro_rfu, accel_rfu)[1]
+                omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
+            H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
+                                       att.flu_to_rfu(gyro_m_flu), v_dot, omega)
+        try:
+            diag = self.filter.update(z, H / self._S[None, :], measurement_noise(p))
+        except (np.linalg.LinAlgError, ValueError) as err:
+            return "filter_failures_numerical", f"filter update failed: {err}"
+        self.last_diag = diag
+        sins.set_vertical(h_ref, float(v_ref[2]))
+        failure = self._health() or self._consistency.check(t, diag, p)
+        if failure:
+            return failure
+        self.xi = diag.xi
+        self.innovation = np.asarray(diag.innovation, dtype=float)
+        if p["correction"] == "feedback":
+            self._feed_back()
+        return None
+
+    def _feed_back(self) -> None:
+        """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
+        x = self.x_si()
+        sins = self.sins
+        sins.correct_attitude(x[4:7])
+        self._R_applied = att.dcm_from_rotvec(x[4:7]) @ self._R_applied
+        v = sins.v_enu.copy()
+        v[:2] -= x[2:4]
+        sins.set_velocity(v)
+        sins.set_position(sins.lat - x[0], sins.lon - x[1], sins.h)
+        for i in range(2):
+            self._accel_comp_rfu[i] += float(x[7 + i])
+        for i in range(3):
+            self._gyro_comp_rfu[i] += float(x[9 + i])
+        L = self.layout
+        if L.mounting is not None:
+            self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
+                att.rfu_to_flu(x[L.mounting]))
+        if L.delay is not None:
+            self.delay_s += float(x[L.delay.start])
+        if L.lever_arm is not None:
+            self._lever_arm_m = self._lever_arm_m + att.rfu_to_flu(x[L.lever_arm])
+        self.filter.x = np.where(L.fed_back, 0.0, self.filter.x)
+
+    def end_alignment(self) -> None:
+        """Stop the filter: the open-loop estimates applied once, the vertical channel held at
+        the current height with zero vertical velocity; the slave navigates free-inertially."""
+        if self.params["correction"] == "open_loop":
+            self._feed_back()
+        self.free_inertial = True
+        self.sins.set_vertical(self.sins.h, 0.0)
+
+    def restore_healthy(self) -> bool:
+        """Put the last healthy epoch's (x, P) back into the filter (to report them when it
+        failed); False when there is none."""
+        if self.healthy is None:
+            return False
+        self.filter.x, self.filter.P = self.healthy
+        return True
+
+    def x_si(self) -> np.ndarray:
+        """The filter's state in SI units."""
+        return self.filter.x / self._S
+
+    def std_si(self) -> np.ndarray:
+        """The filter's standard deviations in SI units."""
+        return np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+
+    def _filter_kwargs(self) -> dict:
+        """Constructor arguments of the chosen filter from the parameters."""
+        p = self.params
+        name = p["filter"]
+        if name == "kf":
+            return {}
+        weighting = self._hinf_weights()
+        if name == "hinf":
+            return {"xi": p["xi"], "hinf_weighting": weighting}
+        return {"zeta": p["zeta"], "sigma": p["sigma"], "xi_min": p["xi_min"],
+                "xi_max": p["xi_max"], "compensation_exponent": p["compensation_exponent"],
+                "order": p["adapt_order"], "hinf_weighting": weighting}
+
+    def _hinf_weights(self) -> np.ndarray:
+        """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``).
+
+        'identity' is the paper's L = I on the SI states (1/S in filter units). 'engineering'
+        and 'initial_std' weight velocity, attitude and biases (by 1 in m/s, arcmin, mg, deg/h,
+        or by 1/initial std) and give the position errors weight 0: velocity plus attitude
+        matching does not observe position, whose P grows without bound and would otherwise
+        own lambda_max in Eq. 51 and break condition (33) for any fixed xi."""
+        mode = self.params["hinf_weighting"]
+        if mode == "identity":
+            return 1.0 / self._S
+        w = np.ones(self.layout.n) if mode == "engineering" else 1.0 / np.sqrt(np.diag(self._P0))
+        w[:2] = 0.0
+        return w
+
+    def set_params(self, params: dict) -> None:
+        """Take new (validated) parameters: the live filter constants go into the running
+        filter, the others are read where they are used."""
+        self.params = params
+        f = self.filter
+        for key, value in self._filter_kwargs().items():
+            if P.param(key if key != "order" else "adapt_order").live:
+                setattr(f, key, value)
+
+    # ------------------------------------------------------------------ output
+    def output(self, t: float, state: AlignmentState, reason: str, diagnostics: dict,
+               verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
+        """The output at slave stamp ``t`` (the latest epoch's): the slave navigation
+        (corrected by the states with ``open_loop``), the estimates in FLU and their stds
+        ``sd`` (:meth:`std_si`), with the caller's state, reason, diagnostics and verdict."""
+        sins = self.sins
+        free = self.free_inertial
+        x = self.x_si() if not free else np.zeros(self.layout.n)
+        open_loop = self.params["correction"] == "open_loop"
+        C_s, v_s = sins.C_b_n, sins.v_enu
+        lat, lon = sins.lat, sins.lon
+        if open_loop:
+            # The strapdown solution corrected by the current states (identity after feedback).
+            xs = self.x_si()
+            v_s = np.array(v_s, dtype=float)
+            v_s[:2] -= xs[2:4]
+            C_s = att.correct_dcm(C_s, xs[4:7])
+            if not free:
+                lat, lon = lat - x[0], lon - x[1]
+        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[4:7]) @ self._R_applied)
+        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[9:12]
+        accel_rfu = np.array([self._accel_comp_rfu[0] + x[7], self._accel_comp_rfu[1] + x[8], 0.0])
+        nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
+                          sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
+        return AlignmentOutput(
+            t=t, state=state, phi_enu=phi,
+            gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
+            phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
+            accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
+            xi=self.xi, innovation=self.innovation, nav=nav, reason=reason,
+            diagnostics=diagnostics, extra=self._extra(x, sd),
+            quality=verdict.quality, advice=verdict.advice)
+
+    def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
+        """The extra states' estimates (SI, FLU) with their stds (align/aligner.py)."""
+        L = self.layout
+        out = {}
+
+        def flu(block):
+            return att.rfu_to_flu(x[block]), np.abs(att.rfu_to_flu(sd[block]))
+
+        if L.mounting is not None:
+            mu, mu_sd = flu(L.mounting)
+            C = self._C_mount_flu @ att.dcm_from_rotvec(mu)
+            out["mounting_rad_flu"] = (att.rotvec_from_dcm(self._C_mount_configured_flu.T @ C),
+                                       mu_sd)
+        if L.flexure_angle is not None:
+            out["flexure_rad_flu"] = flu(L.flexure_angle)
+            out["flexure_rate_rad_s_flu"] = flu(L.flexure_rate)
+        if L.delay is not None:
+            i = L.delay.start
+            out["master_latency_s"] = (self.params["master_latency_s"] + self.delay_s
+                                       + float(x[i]), float(sd[i]))
+        if L.lever_arm is not None:
+            dr, dr_sd = flu(L.lever_arm)
+            out["lever_arm_m"] = (self._lever_arm_m + dr, dr_sd)
+        return out
