@@ -12,6 +12,7 @@ export MPLBACKEND := Agg
 
 .PHONY: run test bench experiment venv clean
 
+# The import of nav/strapdown compiles its numba kernels into their on-disk cache.
 venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
@@ -19,7 +20,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e . 2>&1 | grep -vE 'WARNING: Location|BuildBackendWarning|warnings.warn|^\s*$$|\*\*\*|!!|Please be careful|name as your package|with strategy' || true
-	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment" && touch $(STAMP)
+	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment.nav.strapdown" && touch $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/transfer-alignment demo

@@ -81,6 +81,29 @@ def test_strapdown_on_error_free_slave_reproduces_truth_after_834_s(ideal_paper_
     assert _angle_between(_dcm_flu(tr.q_flu_enu[k + 1]), C_ins).max() < 1e-7   # rad
 
 
+def test_compiled_strapdown_equals_the_reference_on_the_834_s_flight(ideal_paper_flight):
+    """The compiled strapdown, stepped sample by sample as the aligner does, against the
+    pure-Python reference mechanization (test/reference_strapdown.py) over the whole flight."""
+    from reference_strapdown import ReferenceStrapdown
+
+    f = ideal_paper_flight
+    tr = f.truth
+    args = (f.slave.t[0], att.dcm_rfu_from_flu(_dcm_flu(tr.q_flu_enu[0])), tr.v_enu[0],
+            tr.lat[0], tr.lon[0], tr.h[0])
+    ref = ReferenceStrapdown(*args, vertical="free").run(
+        f.slave.t[1:], att.flu_to_rfu(f.slave.gyro_flu[1:]), att.flu_to_rfu(f.slave.accel_flu[1:]))
+    ins = Strapdown(*args, vertical="free")
+    step = ins.step
+    for tk, wk, fk in zip(f.slave.t[1:].tolist(), att.flu_to_rfu(f.slave.gyro_flu[1:]).tolist(),
+                          att.flu_to_rfu(f.slave.accel_flu[1:]).tolist()):
+        step(tk, wk, fk)
+    np.testing.assert_allclose(ins.q, ref.q_xyzw[-1], rtol=0.0, atol=1e-13)
+    np.testing.assert_allclose(ins.v_enu, ref.v_enu[-1], rtol=0.0, atol=1e-10)   # m/s
+    np.testing.assert_allclose([ins.lat, ins.lon], [ref.lat[-1], ref.lon[-1]], rtol=0.0,
+                               atol=1e-14)                                       # rad
+    assert ins.h == pytest.approx(ref.h[-1], abs=1e-8)                           # m
+
+
 def test_master_strapdown_solution_on_error_free_imu_follows_truth(ideal_paper_flight):
     m, tm = ideal_paper_flight.master, ideal_paper_flight.truth.master
     np.testing.assert_array_equal(m.t, tm.t)

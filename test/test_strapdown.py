@@ -293,3 +293,67 @@ def test_free_vertical_channel_follows_a_climb():
     dpos, dvel, datt = motion.errors(traj)
     assert dpos < 1e-3 and dvel < 2e-6 and datt < 0.03 * ARCSEC
     assert np.abs(traj.h - motion.pos(traj.t)[2]).max() < 1e-4
+
+
+# --- 6. the compiled mechanization against the pure-Python reference -------------------------
+def _assert_same_state(a, b):
+    """Two strapdowns in the same state to rounding."""
+    assert a.t == b.t
+    np.testing.assert_allclose(a.q, b.q, rtol=0.0, atol=1e-14)
+    np.testing.assert_allclose(a.v_enu, b.v_enu, rtol=1e-13, atol=1e-12)
+    np.testing.assert_allclose([a.lat, a.lon, a.h], [b.lat, b.lon, b.h], rtol=1e-14,
+                               atol=1e-12)
+
+
+@pytest.mark.parametrize("vertical", ["hold", "free"])
+def test_compiled_strapdown_follows_the_reference_through_the_aligner_calls(vertical):
+    """Uneven stamps, feedback corrections, setters, copies and a reset between steps, as the
+    aligner makes them: the compiled Strapdown equals the pure-Python reference to rounding."""
+    from reference_strapdown import ReferenceStrapdown
+
+    rng = np.random.default_rng(7)
+    C = dcm_from_euler(0.05, -0.1, 2.0)
+    args = (0.0, C, [40.0, -30.0, 1.0], LAT0, LON0, H0)
+    new, ref = Strapdown(*args, vertical=vertical), ReferenceStrapdown(*args, vertical=vertical)
+    t = 0.0
+    for k in range(4000):
+        t += 0.005 * (1.0 + 0.2 * rng.uniform(-1.0, 1.0)) * (3.0 if k % 997 == 0 else 1.0)
+        w = (C.T @ earth.earth_rate_enu(LAT0) + rng.normal(0.0, 0.2, 3)).tolist()
+        f = (C.T @ [0.0, 0.0, 9.8] + rng.normal(0.0, 2.0, 3)).tolist()
+        new.step(t, w, f)
+        ref.step(t, w, f)
+        if k % 20 == 19:                      # a filter epoch with feedback
+            phi, dv = rng.normal(0.0, 1e-3, 3), rng.normal(0.0, 0.1, 3)
+            for ins in (new, ref):
+                ins.correct_attitude(phi)
+                ins.set_velocity(ins.v_enu - dv)
+                ins.set_position(ins.lat - 1e-8, ins.lon + 1e-8, ins.h)
+                ins.set_vertical(ins.h + 0.5, 0.1)
+            _assert_same_state(new, ref)
+        if k == 2500:
+            snapshot = new.copy()
+            for ins in (new, ref):
+                ins.reset(t, C, [10.0, 5.0, 0.0], LAT0 + 0.01, LON0, H0)
+    _assert_same_state(new, ref)
+    assert snapshot.t < new.t and snapshot.lat != new.lat   # the copy is independent
+
+
+def test_run_equals_step_by_step_and_stops_at_a_bad_stamp():
+    rng = np.random.default_rng(3)
+    t = 0.005 * np.arange(1, 501)
+    w, f = rng.normal(0.0, 0.1, (500, 3)), rng.normal(0.0, 1.0, (500, 3)) + [0.0, 0.0, 9.8]
+    a, b = (Strapdown(0.0, np.eye(3), [5.0, 5.0, 0.0], LAT0, LON0, H0) for _ in range(2))
+    traj = a.run(t, w, f)
+    for tk, wk, fk in zip(t, w, f):
+        b.step(tk, wk, fk)
+    _assert_same_state(a, b)
+    np.testing.assert_array_equal(traj.q_xyzw[-1], b.q)
+    assert traj.t.shape == (500,) and traj.v_enu.shape == (500, 3)
+    bad = t.copy()
+    bad[300] = bad[299]
+    c = Strapdown(0.0, np.eye(3), [5.0, 5.0, 0.0], LAT0, LON0, H0)
+    with pytest.raises(ValueError, match="sample 300"):
+        c.run(bad, w, f)
+    assert c.t == t[299]
+    with pytest.raises(ValueError, match="as many stamps"):
+        c.run(t[:10] + 10.0, w, f)

@@ -1,16 +1,24 @@
 """Strapdown inertial navigation in the local-level ENU frame, RFU body (MODEL.md Eqs. 2, 3, 7).
 
 ``nav_rates`` is the continuous-time nonlinear navigation model (the reference the error model
-is differentiated against); ``Strapdown`` is its discrete, per-sample mechanization in plain
-Python floats.
+is differentiated against); ``Strapdown`` is its discrete, per-sample mechanization, compiled
+with numba: the state lives in one float64 array that the kernels ``_step`` (one sample, about
+1 us from Python) and ``_run`` (a whole batch of samples in one call) update in place.
+
+The kernels are compiled at import for their fixed signatures and cached on disk
+(``cache=True``): in ``__pycache__/`` beside this file (or, where that is not writable, numba's
+user-wide cache directory; ``NUMBA_CACHE_DIR`` overrides both).  numba keys a cached kernel on
+its own source file only: after editing ``earth.py`` (whose ``radii`` and ``gravity`` the
+kernels compile in), delete the ``*.nbi`` / ``*.nbc`` files of ``nav/__pycache__``.
 """
 from __future__ import annotations
 
-import copy
 import math
 from typing import NamedTuple
 
+import numba
 import numpy as np
+from numba import types as nt
 
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.attitude import dcm_from_quat, euler_from_dcm, quat_from_dcm, skew
@@ -52,6 +60,13 @@ class Trajectory(NamedTuple):
     h: np.ndarray
 
 
+_jit = numba.njit(cache=True)
+#: Radii and gravity of earth.py compiled into the kernels (the same source, not a copy).
+_radii = _jit(earth.radii)
+_gravity = _jit(earth.gravity)
+
+
+@_jit
 def _quat_mul(a, b):
     """Hamilton product a * b of scalar-last quaternions given as 4-tuples."""
     ax, ay, az, aw = a
@@ -62,6 +77,7 @@ def _quat_mul(a, b):
             aw * bw - ax * bx - ay * by - az * bz)
 
 
+@_jit
 def _quat_from_rotvec(x: float, y: float, z: float):
     """Scalar-last quaternion of the rotation vector (x, y, z) rad."""
     a = math.sqrt(x * x + y * y + z * z)
@@ -72,11 +88,140 @@ def _quat_from_rotvec(x: float, y: float, z: float):
     return (s * x, s * y, s * z, c)
 
 
+@_jit
 def _normalised(q):
     """Unit quaternion of a 4-tuple."""
     x, y, z, w = q
     k = 1.0 / math.sqrt(x * x + y * y + z * z + w * w)
     return (x * k, y * k, z * k, w * k)
+
+
+
+# Layout of the state array: time, attitude quaternion (xyzw, RFU body -> ENU), velocity ENU,
+# lat, lon, h, R_M + h, the previous sample (rate, specific force, interval), the previous
+# step's nav-frame acceleration, whether there is a previous sample, the vertical mode.
+_T, _Q, _V, _LAT, _LON, _H, _RMH = 0, 1, 5, 8, 9, 10, 11
+_W_PREV, _F_PREV, _DT_PREV, _A_PREV, _HAS_PREV, _FREE = 12, 15, 18, 19, 22, 23
+_N_STATE = 24
+
+_STATE = nt.float64[::1]
+_F8 = nt.float64
+
+
+@numba.njit((_STATE, _F8, _F8, _F8, _F8, _F8, _F8, _F8), cache=True)
+def _step(s, t, wx, wy, wz, fx, fy, fz):
+    """One sample of ``Strapdown.step`` on the state array ``s`` (layout above), in place;
+    False (and ``s`` untouched) when ``t`` does not follow the state time."""
+    T = t - s[_T]
+    if not T > 0.0:
+        return False
+    T2 = T * T
+    # Body rotation vector and specific-force increment with coning/sculling.
+    px, py, pz = wx * T, wy * T, wz * T
+    cx, cy, cz = wy * fz - wz * fy, wz * fx - wx * fz, wx * fy - wy * fx
+    hT2, sT3 = 0.5 * T2, T2 * T / 6.0
+    ux = fx * T + hT2 * cx + sT3 * (wy * cz - wz * cy)
+    uy = fy * T + hT2 * cy + sT3 * (wz * cx - wx * cz)
+    uz = fz * T + hT2 * cz + sT3 * (wx * cy - wy * cx)
+    if s[_HAS_PREV] != 0.0:
+        ax, ay, az = s[_W_PREV], s[_W_PREV + 1], s[_W_PREV + 2]
+        bx, by, bz = s[_F_PREV], s[_F_PREV + 1], s[_F_PREV + 2]
+        c = T2 * T / (6.0 * (T + s[_DT_PREV]))
+        px += c * (ay * wz - az * wy)
+        py += c * (az * wx - ax * wz)
+        pz += c * (ax * wy - ay * wx)
+        ux += c * (ay * fz - az * fy + by * wz - bz * wy)
+        uy += c * (az * fx - ax * fz + bz * wx - bx * wz)
+        uz += c * (ax * fy - ay * fx + bx * wy - by * wx)
+    s[_W_PREV], s[_W_PREV + 1], s[_W_PREV + 2] = wx, wy, wz
+    s[_F_PREV], s[_F_PREV + 1], s[_F_PREV + 2] = fx, fy, fz
+    s[_DT_PREV] = T
+    s[_HAS_PREV] = 1.0
+
+    # Mid-interval state, extrapolated with the previous acceleration.
+    ve, vn, vu = s[_V], s[_V + 1], s[_V + 2]
+    lat, h = s[_LAT], s[_H]
+    free = s[_FREE] != 0.0
+    hT = 0.5 * T
+    ae, an, au = s[_A_PREV], s[_A_PREV + 1], s[_A_PREV + 2]
+    vem, vnm = ve + ae * hT, vn + an * hT
+    latm = lat + vnm * hT / s[_RMH]
+    if free:
+        vum = vu + au * hT
+        hm = h + vum * hT
+    else:
+        vum, hm = vu, h
+    r_m, r_n = _radii(latm)
+    rmh, rnh = r_m + hm, r_n + hm
+    sl, cl = math.sin(latm), math.cos(latm)
+    g = _gravity(latm, hm)
+    wie_n, wie_u = OMEGA_IE * cl, OMEGA_IE * sl
+    wen_e, wen_n, wen_u = -vnm / rmh, vem / rnh, vem * sl / (cl * rnh)
+    # omega_in^n T (nav-frame rotation) and 2 omega_ie + omega_en (Coriolis).
+    ze, zn, zu = wen_e * T, (wie_n + wen_n) * T, (wie_u + wen_u) * T
+    ce, cn, cu = wen_e, 2.0 * wie_n + wen_n, 2.0 * wie_u + wen_u
+
+    # Specific-force increment to nav: C_{k-1} u, then (I - 0.5 [zeta x]).
+    qx, qy, qz, qw = s[_Q], s[_Q + 1], s[_Q + 2], s[_Q + 3]
+    tx = 2.0 * (qy * uz - qz * uy)
+    ty = 2.0 * (qz * ux - qx * uz)
+    tz = 2.0 * (qx * uy - qy * ux)
+    de = ux + qw * tx + qy * tz - qz * ty
+    dn = uy + qw * ty + qz * tx - qx * tz
+    du = uz + qw * tz + qx * ty - qy * tx
+    de, dn, du = (de - 0.5 * (zn * du - zu * dn), dn - 0.5 * (zu * de - ze * du),
+                  du - 0.5 * (ze * dn - zn * de))
+    # Add gravity and Coriolis at mid-interval.
+    de += -(cn * vum - cu * vnm) * T
+    dn += -(cu * vem - ce * vum) * T
+    du += (-(ce * vnm - cn * vem) - g) * T
+    ve1, vn1 = ve + de, vn + dn
+    s[_LAT] = lat + hT * (vn + vn1) / rmh
+    s[_LON] += hT * (ve + ve1) / (rnh * cl)
+    if free:
+        vu1 = vu + du
+        s[_H] = h + hT * (vu + vu1)
+        s[_A_PREV], s[_A_PREV + 1], s[_A_PREV + 2] = de / T, dn / T, du / T
+    else:
+        vu1 = vu
+        s[_A_PREV], s[_A_PREV + 1], s[_A_PREV + 2] = de / T, dn / T, 0.0
+    s[_V], s[_V + 1], s[_V + 2] = ve1, vn1, vu1
+    s[_RMH] = rmh
+
+    # Attitude: q <- q(-zeta) * q * q(phi).
+    q = _quat_mul((qx, qy, qz, qw), _quat_from_rotvec(px, py, pz))
+    n2 = ze * ze + zn * zn + zu * zu
+    c2 = -0.5 + n2 / 48.0
+    q = _normalised(_quat_mul((c2 * ze, c2 * zn, c2 * zu, 1.0 - n2 / 8.0), q))
+    s[_Q], s[_Q + 1], s[_Q + 2], s[_Q + 3] = q
+    s[_T] = t
+    return True
+
+
+@numba.njit((_STATE, nt.float64[::1], nt.float64[:, ::1], nt.float64[:, ::1],
+             nt.float64[:, ::1], nt.float64[:, ::1], nt.float64[:, ::1]), cache=True)
+def _run(s, t, w, f, q_out, v_out, p_out):
+    """``_step`` through the samples ``t`` (N,), ``w``, ``f`` (N, 3); the state after each in
+    ``q_out`` (N, 4), ``v_out`` (N, 3), ``p_out`` (N, 3: lat, lon, h).  Returns the index of
+    the first sample that does not follow the state time, -1 if none (the samples before it
+    are done)."""
+    for k in range(t.shape[0]):
+        if not _step(s, t[k], w[k, 0], w[k, 1], w[k, 2], f[k, 0], f[k, 1], f[k, 2]):
+            return k
+        for i in range(4):      # element by element: a slice copy compiles 10x slower
+            q_out[k, i] = s[_Q + i]
+        for i in range(3):
+            v_out[k, i] = s[_V + i]
+            p_out[k, i] = s[_LAT + i]
+    return -1
+
+
+@numba.njit((_STATE, _F8, _F8, _F8), cache=True)
+def _correct_attitude(s, x, y, z):
+    """q <- q(phi) * q for the ENU rotation vector phi = (x, y, z) rad, in place."""
+    q = _normalised(_quat_mul(_quat_from_rotvec(x, y, z),
+                              (s[_Q], s[_Q + 1], s[_Q + 2], s[_Q + 3])))
+    s[_Q], s[_Q + 1], s[_Q + 2], s[_Q + 3] = q
 
 
 class Strapdown:
@@ -106,49 +251,53 @@ class Strapdown:
     ``vertical="hold"``: h and V_U are not integrated and keep the values last set (constructor,
     ``reset``, ``set_velocity``, ``set_position``, ``set_vertical``); ``"free"`` integrates them
     (the unstable vertical channel).
+
+    ``run`` integrates a whole batch of samples in one compiled call (about 0.3 us a sample
+    against about 1 us for ``step`` from Python): use it wherever the samples are known ahead.
     """
 
-    __slots__ = ("_t", "_q", "_v", "_lat", "_lon", "_h", "_free", "_w_prev", "_f_prev",
-                 "_dt_prev", "_a_prev", "_rm_h")
+    __slots__ = ("_s",)
 
     def __init__(self, t: float, C_b_n, v_enu, lat: float, lon: float, h: float,
                  vertical: str = "hold"):
         if vertical not in ("hold", "free"):
             raise ValueError(f"vertical must be 'hold' or 'free', not {vertical!r}")
-        self._free = vertical == "free"
+        self._s = np.zeros(_N_STATE)
+        self._s[_FREE] = 1.0 if vertical == "free" else 0.0
         self.reset(t, C_b_n, v_enu, lat, lon, h)
 
     def reset(self, t: float, C_b_n, v_enu, lat: float, lon: float, h: float) -> None:
         """Re-initialise the state (time s, C_b_n RFU -> ENU, v_enu m/s, lat/lon rad, h m) and
         forget the previous IMU sample."""
-        self._t = float(t)
-        self._q = tuple(float(c) for c in quat_from_dcm(C_b_n))
-        self._v = tuple(float(c) for c in v_enu)
-        self._lat, self._lon, self._h = float(lat), float(lon), float(h)
-        self._w_prev = self._f_prev = None
-        self._dt_prev = 0.0
-        self._a_prev = (0.0, 0.0, 0.0)
-        self._rm_h = earth.radii(self._lat)[0] + self._h
+        s = self._s
+        s[:_FREE] = 0.0
+        s[_T] = float(t)
+        s[_Q:_Q + 4] = quat_from_dcm(C_b_n)
+        s[_V:_V + 3] = [float(c) for c in v_enu]
+        s[_LAT], s[_LON], s[_H] = float(lat), float(lon), float(h)
+        s[_RMH] = earth.radii(s[_LAT])[0] + s[_H]
 
     def copy(self) -> "Strapdown":
         """Independent snapshot (state and previous-sample memory)."""
-        return copy.copy(self)
+        other = Strapdown.__new__(Strapdown)
+        other._s = self._s.copy()
+        return other
 
     # --- state --------------------------------------------------------------------------------
     @property
     def t(self) -> float:
         """Time of the state, s."""
-        return self._t
+        return float(self._s[_T])
 
     @property
     def q(self) -> np.ndarray:
         """Attitude quaternion [x, y, z, w], RFU body -> ENU."""
-        return np.array(self._q)
+        return self._s[_Q:_Q + 4].copy()
 
     @property
     def C_b_n(self) -> np.ndarray:
         """Attitude DCM, RFU body -> ENU."""
-        return dcm_from_quat(self._q)
+        return dcm_from_quat(self._s[_Q:_Q + 4].tolist())
 
     @property
     def euler(self) -> np.ndarray:
@@ -158,147 +307,70 @@ class Strapdown:
     @property
     def v_enu(self) -> np.ndarray:
         """Velocity [V_E, V_N, V_U], m/s."""
-        return np.array(self._v)
+        return self._s[_V:_V + 3].copy()
 
     @property
     def lat(self) -> float:
         """Geodetic latitude, rad."""
-        return self._lat
+        return float(self._s[_LAT])
 
     @property
     def lon(self) -> float:
         """Longitude, rad."""
-        return self._lon
+        return float(self._s[_LON])
 
     @property
     def h(self) -> float:
         """Height above the ellipsoid, m."""
-        return self._h
+        return float(self._s[_H])
 
     # --- corrections --------------------------------------------------------------------------
     def correct_attitude(self, phi_enu) -> None:
         """Remove a misalignment phi (ENU, rad): C_b_n <- expm([phi x]) C_b_n."""
-        self._q = _normalised(_quat_mul(_quat_from_rotvec(*(float(c) for c in phi_enu)),
-                                        self._q))
+        x, y, z = (float(c) for c in phi_enu)
+        _correct_attitude(self._s, x, y, z)
 
     def set_velocity(self, v_enu) -> None:
         """Set [V_E, V_N, V_U], m/s."""
-        self._v = tuple(float(c) for c in v_enu)
+        self._s[_V:_V + 3] = [float(c) for c in v_enu]
 
     def set_position(self, lat: float, lon: float, h: float) -> None:
         """Set latitude, longitude (rad) and height (m)."""
-        self._lat, self._lon, self._h = float(lat), float(lon), float(h)
-        self._rm_h = earth.radii(self._lat)[0] + self._h
+        s = self._s
+        s[_LAT], s[_LON], s[_H] = float(lat), float(lon), float(h)
+        s[_RMH] = earth.radii(s[_LAT])[0] + s[_H]
 
     def set_vertical(self, h: float, v_up: float) -> None:
         """Set height (m) and vertical velocity (m/s), the held values in ``"hold"`` mode."""
-        self._h = float(h)
-        self._v = (self._v[0], self._v[1], float(v_up))
-        self._rm_h = earth.radii(self._lat)[0] + self._h
+        s = self._s
+        s[_H] = float(h)
+        s[_V + 2] = float(v_up)
+        s[_RMH] = earth.radii(s[_LAT])[0] + s[_H]
 
     # --- integration --------------------------------------------------------------------------
     def step(self, t: float, gyro_rad_s, accel_m_s2) -> None:
         """Advance to ``t`` (s) with the RFU rate sample ``gyro_rad_s`` (rad/s) and specific force
         ``accel_m_s2`` (m/s^2), both averages over (t_prev, t]. Raises ValueError if t <= t_prev."""
-        T = t - self._t
-        if not T > 0.0:
-            raise ValueError(f"IMU sample at t={t!r} does not follow the state time {self._t!r}")
         wx, wy, wz = gyro_rad_s
         fx, fy, fz = accel_m_s2
-        T2 = T * T
-        # Body rotation vector and specific-force increment with coning/sculling.
-        px, py, pz = wx * T, wy * T, wz * T
-        cx, cy, cz = wy * fz - wz * fy, wz * fx - wx * fz, wx * fy - wy * fx
-        hT2, sT3 = 0.5 * T2, T2 * T / 6.0
-        ux = fx * T + hT2 * cx + sT3 * (wy * cz - wz * cy)
-        uy = fy * T + hT2 * cy + sT3 * (wz * cx - wx * cz)
-        uz = fz * T + hT2 * cz + sT3 * (wx * cy - wy * cx)
-        if self._w_prev is not None:
-            ax, ay, az = self._w_prev
-            bx, by, bz = self._f_prev
-            c = T2 * T / (6.0 * (T + self._dt_prev))
-            px += c * (ay * wz - az * wy)
-            py += c * (az * wx - ax * wz)
-            pz += c * (ax * wy - ay * wx)
-            ux += c * (ay * fz - az * fy + by * wz - bz * wy)
-            uy += c * (az * fx - ax * fz + bz * wx - bx * wz)
-            uz += c * (ax * fy - ay * fx + bx * wy - by * wx)
-        self._w_prev = (wx, wy, wz)
-        self._f_prev = (fx, fy, fz)
-        self._dt_prev = T
-
-        # Mid-interval state, extrapolated with the previous acceleration.
-        ve, vn, vu = self._v
-        lat, h = self._lat, self._h
-        free = self._free
-        hT = 0.5 * T
-        ae, an, au = self._a_prev
-        vem, vnm = ve + ae * hT, vn + an * hT
-        latm = lat + vnm * hT / self._rm_h
-        if free:
-            vum = vu + au * hT
-            hm = h + vum * hT
-        else:
-            vum, hm = vu, h
-        r_m, r_n = earth.radii(latm)
-        rmh, rnh = r_m + hm, r_n + hm
-        sl, cl = math.sin(latm), math.cos(latm)
-        g = earth.gravity(latm, hm)
-        wie_n, wie_u = OMEGA_IE * cl, OMEGA_IE * sl
-        wen_e, wen_n, wen_u = -vnm / rmh, vem / rnh, vem * sl / (cl * rnh)
-        # omega_in^n T (nav-frame rotation) and 2 omega_ie + omega_en (Coriolis).
-        ze, zn, zu = wen_e * T, (wie_n + wen_n) * T, (wie_u + wen_u) * T
-        ce, cn, cu = wen_e, 2.0 * wie_n + wen_n, 2.0 * wie_u + wen_u
-
-        # Specific-force increment to nav: C_{k-1} u, then (I - 0.5 [zeta x]).
-        qx, qy, qz, qw = self._q
-        tx = 2.0 * (qy * uz - qz * uy)
-        ty = 2.0 * (qz * ux - qx * uz)
-        tz = 2.0 * (qx * uy - qy * ux)
-        de = ux + qw * tx + qy * tz - qz * ty
-        dn = uy + qw * ty + qz * tx - qx * tz
-        du = uz + qw * tz + qx * ty - qy * tx
-        de, dn, du = (de - 0.5 * (zn * du - zu * dn), dn - 0.5 * (zu * de - ze * du),
-                      du - 0.5 * (ze * dn - zn * de))
-        # Add gravity and Coriolis at mid-interval.
-        de += -(cn * vum - cu * vnm) * T
-        dn += -(cu * vem - ce * vum) * T
-        du += (-(ce * vnm - cn * vem) - g) * T
-        ve1, vn1 = ve + de, vn + dn
-        lat1 = lat + hT * (vn + vn1) / rmh
-        self._lon += hT * (ve + ve1) / (rnh * cl)
-        if free:
-            vu1 = vu + du
-            self._h = h + hT * (vu + vu1)
-            self._a_prev = (de / T, dn / T, du / T)
-        else:
-            vu1 = vu
-            self._a_prev = (de / T, dn / T, 0.0)
-        self._v = (ve1, vn1, vu1)
-        self._lat = lat1
-        self._rm_h = rmh
-
-        # Attitude: q <- q(-zeta) * q * q(phi).
-        q = _quat_mul(self._q, _quat_from_rotvec(px, py, pz))
-        n2 = ze * ze + zn * zn + zu * zu
-        s = -0.5 + n2 / 48.0
-        q = _quat_mul((s * ze, s * zn, s * zu, 1.0 - n2 / 8.0), q)
-        self._q = _normalised(q)
-        self._t = t
+        if not _step(self._s, t, wx, wy, wz, fx, fy, fz):
+            raise ValueError(f"IMU sample at t={t!r} does not follow the state time "
+                             f"{self.t!r}")
 
     def run(self, t, gyro_rad_s, accel_m_s2) -> Trajectory:
-        """Step through samples ``t`` (N,) s, ``gyro_rad_s`` (N, 3), ``accel_m_s2`` (N, 3), RFU;
-        returns the state after each sample."""
-        ts = np.asarray(t, dtype=float).tolist()
-        ws = np.asarray(gyro_rad_s, dtype=float).tolist()
-        fs = np.asarray(accel_m_s2, dtype=float).tolist()
-        out_q, out_v, out_p = [], [], []
-        step = self.step
-        for tk, wk, fk in zip(ts, ws, fs):
-            step(tk, wk, fk)
-            out_q.append(self._q)
-            out_v.append(self._v)
-            out_p.append((self._lat, self._lon, self._h))
-        p = np.array(out_p).reshape(-1, 3)
-        return Trajectory(np.array(ts), np.array(out_q).reshape(-1, 4),
-                          np.array(out_v).reshape(-1, 3), p[:, 0], p[:, 1], p[:, 2])
+        """Step through samples ``t`` (N,) s, ``gyro_rad_s`` (N, 3), ``accel_m_s2`` (N, 3), RFU,
+        in one compiled call; returns the state after each sample.  Raises ValueError at the
+        first sample that does not follow the previous one (the state is then at the sample
+        before it)."""
+        ts = np.ascontiguousarray(t, dtype=float).reshape(-1)
+        ws = np.ascontiguousarray(gyro_rad_s, dtype=float).reshape(-1, 3)
+        fs = np.ascontiguousarray(accel_m_s2, dtype=float).reshape(-1, 3)
+        if not len(ts) == len(ws) == len(fs):
+            raise ValueError(f"run needs as many stamps as samples, got {len(ts)} stamps, "
+                             f"{len(ws)} rate and {len(fs)} specific-force samples")
+        q, v, p = np.empty((len(ts), 4)), np.empty((len(ts), 3)), np.empty((len(ts), 3))
+        k = _run(self._s, ts, ws, fs, q, v, p)
+        if k >= 0:
+            raise ValueError(f"IMU sample {k} at t={ts[k]!r} does not follow the state time "
+                             f"{self.t!r}")
+        return Trajectory(ts.copy(), q, v, p[:, 0], p[:, 1], p[:, 2])
