@@ -1,19 +1,32 @@
-"""align-bag's multiple of real time on the paper's flight (834 s, 200 Hz slave, 50 Hz master:
-about 290 000 messages), bag reading and output writing included, against the bare aligner on
-the same flight in the same run:
+"""align-bag on the paper's flight (834 s, 200 Hz slave, 50 Hz master: about 290 000
+messages), the current tree against a baseline commit in the same run:
 
-    python bench/bench_align_bag.py [--scenario paper] [--repeats 1] [--bag PATH]
+    python bench/bench_align_bag.py [--scenario paper] [--bag PATH] [--baseline REV]
+                                    [--repeats 1]
 
 The bag is made with make-bag in a temporary directory (about a minute) unless ``--bag`` names
-one.  Rows: the aligner fed the simulated samples (no messages), reading + decoding the bag,
-reading + the intake + the aligner (no outputs), and the whole align-bag (outputs built and
-written); wall and CPU time of the best of ``--repeats`` on one core.
+one.  The baseline is the package at git revision ``--baseline`` (default: the last commit
+before the compiled strapdown and the streamed outputs), exported with ``git archive`` to a
+temporary directory and run by the same interpreter.
+
+Rows:
+- start-up: importing what align-bag imports (the numba kernels loaded from their cache);
+- the ``align-bag`` command (a new process: start-up, reading, intake, aligner, writing every
+  output), wall and CPU time of the best of ``--repeats``, max RSS, multiple of real time and
+  the ratio to the baseline; the two output bags are compared message by message;
+- in this process, for the current tree: the aligner fed the simulated samples (no
+  messages), reading + decoding the bag, reading + the intake + the aligner (no outputs).
 """
 from __future__ import annotations
 
 import argparse
+import os
+import subprocess
+import sys
+import tarfile
 import tempfile
 import time
+from io import BytesIO
 from pathlib import Path
 
 from transfer_alignment.align.aligner import Aligner
@@ -21,6 +34,12 @@ from transfer_alignment.bag import align, cdr, io, make
 from transfer_alignment.eval import run
 from transfer_alignment.ros.intake import MessageIntake
 from transfer_alignment.sim import simulate
+
+ROOT = Path(__file__).resolve().parents[1]
+#: The last commit with the pure-Python strapdown and every align-bag output kept in memory.
+BASELINE = "fac1f91"
+IMPORTS = ("import transfer_alignment.bag.align, transfer_alignment.align.aligner, "
+           "transfer_alignment.ros.intake, transfer_alignment.ros.outputs")
 
 
 def best_of(repeats: int, fn) -> tuple[float, float]:
@@ -53,6 +72,45 @@ def read_only(bag: Path, intake=None) -> int:
     return n
 
 
+def export(rev: str, dest: Path) -> Path:
+    """The package tree (transfer_alignment/, config/) at git revision ``rev`` under ``dest``."""
+    data = subprocess.run(["git", "-C", str(ROOT), "archive", rev, "transfer_alignment",
+                           "config"], check=True, capture_output=True).stdout
+    with tarfile.open(fileobj=BytesIO(data)) as tar:
+        tar.extractall(dest, filter="data")
+    return dest
+
+
+def child(tree: Path, code: str, *args: str) -> tuple[float, float, float]:
+    """Run ``code`` with ``tree`` first on sys.path in a new interpreter: (wall s, CPU s, max
+    RSS MB)."""
+    prog = f"import sys; sys.path.insert(0, {str(tree)!r}); sys.argv[1:] = {list(args)!r}; {code}"
+    w0 = time.perf_counter()
+    proc = subprocess.Popen([sys.executable, "-c", prog], stdout=subprocess.DEVNULL)
+    _, status, ru = os.wait4(proc.pid, 0)
+    wall = time.perf_counter() - w0
+    proc.returncode = os.waitstatus_to_exitcode(status)
+    if proc.returncode:
+        raise SystemExit(f"{tree}: {code} {' '.join(args)} failed ({proc.returncode})")
+    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0
+
+
+def same_bags(a: Path, b: Path) -> str:
+    """'identical (N messages)' or where the two bags' messages first differ."""
+    n = 0
+    with io.open_bag(a) as ra, io.open_bag(b) as rb:
+        if io.topic_types(ra) != io.topic_types(rb):
+            return "DIFFERENT topics"
+        for x, y in zip(io.messages(ra), io.messages(rb)):
+            if x != y:
+                return f"DIFFERENT at message {n} ({x[0]} / {y[0]})"
+            n += 1
+        if n != sum(c.msgcount for c in ra.connections) or n != sum(
+                c.msgcount for c in rb.connections):
+            return "DIFFERENT message counts"
+    return f"identical ({n} messages)"
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
@@ -60,36 +118,55 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=None)
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bag", default=None, help="an existing make-bag bag to use")
+    ap.add_argument("--baseline", default=BASELINE, help="git revision to compare against")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
         if args.bag:
             bag = Path(args.bag)
         else:
             t0 = time.perf_counter()
-            bag, _, count = make.make_bag(args.scenario, args.seed, Path(tmp) / "flight")
+            bag, _, count = make.make_bag(args.scenario, args.seed, tmp / "flight")
             print(f"make-bag: {count} messages in {time.perf_counter() - t0:.0f} s, "
                   f"{sum(f.stat().st_size for f in bag.iterdir()) / 1e6:.0f} MB")
         truth = make.load_truth(bag / make.TRUTH_FILE)
+        span = float(truth.t[-1] - truth.t[0])
+        trees = {"baseline": export(args.baseline, tmp / "baseline"), "current": ROOT}
+
+        print(f"{span:.0f} s flight; baseline {args.baseline}")
+        print(f"{'':<22}{'wall s':>8}{'cpu s':>8}{'max RSS MB':>12}{'x real time':>13}"
+              f"{'speed-up (wall)':>17}")
+        for what, code, argv in (
+                ("start-up (imports)", IMPORTS, ()),
+                ("align-bag", "from transfer_alignment.cli import main; sys.exit(main())",
+                 ("align-bag", str(bag), "--params-file", str(bag / make.PARAMS_FILE),
+                  "--no-progress", "--overwrite", "--output"))):
+            rows = {}
+            for name, tree in trees.items():
+                out = (str(tmp / f"out_{name}"),) if argv else ()
+                rows[name] = min((child(tree, code, *argv, *out) for _ in range(args.repeats)),
+                                 key=lambda r: r[0])
+            for name, (wall, cpu, rss) in rows.items():
+                ratio = rows["baseline"][0] / wall
+                rt = f"{span / wall:13.0f}" if argv else f"{'':>13}"
+                print(f"{what + ' ' + name:<22}{wall:8.2f}{cpu:8.2f}{rss:12.0f}{rt}"
+                      f"{ratio:16.2f}x")
+        print("output bags, baseline vs current:", same_bags(tmp / "out_baseline",
+                                                            tmp / "out_current"))
+
         params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})
         flight = simulate(truth.scenario, seed=truth.seed)
         events = list(run.flight_events(flight))
-        span = float(truth.t[-1] - truth.t[0])
-
         rows = [("aligner (simulated samples)",
                  best_of(args.repeats, lambda: Aligner(params).run(events))),
                 ("read + decode", best_of(args.repeats, lambda: read_only(bag))),
                 ("read + intake + aligner", best_of(args.repeats, lambda: read_only(
-                    bag, MessageIntake(Aligner(params), node)))),
-                ("align-bag (all outputs)", best_of(args.repeats, lambda: align.align_bag(
-                    bag, Path(tmp) / "out", params, node, overwrite=True)))]
-        base = rows[0][1][1]
-        print(f"{span:.0f} s flight, {read_only(bag)} messages; filter {params['filter']}")
-        print(f"{'':<30}{'wall s':>8}{'cpu s':>8}{'x real time':>13}{'cpu / aligner':>15}")
+                    bag, MessageIntake(Aligner(params), node))))]
+        print(f"current tree, in this process; filter {params['filter']}")
+        print(f"{'':<30}{'wall s':>8}{'cpu s':>8}{'x real time':>13}")
         for name, (wall, cpu) in rows:
-            print(f"{name:<30}{wall:8.2f}{cpu:8.2f}{span / cpu:13.0f}{cpu / base:15.2f}")
-        print(f"align-bag: {span / rows[-1][1][1]:.0f}x real time on one core (CPU time; target "
-              f">= 50x), {span / rows[-1][1][0]:.0f}x by the wall clock")
+            print(f"{name:<30}{wall:8.2f}{cpu:8.2f}{span / cpu:13.0f}")
 
 
 if __name__ == "__main__":

@@ -11,7 +11,7 @@ import pytest
 from test_bag_roundtrip import read_back
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.align.types import AlignmentState
-from transfer_alignment.bag import align, demo_bag, make
+from transfer_alignment.bag import align, demo_bag, io, make
 from transfer_alignment.eval import metrics
 from transfer_alignment.eval.run import installation_params
 from transfer_alignment.sim import simulate
@@ -114,3 +114,43 @@ def test_demo_alignment_reaches_aligned_with_estimates_near_the_truth(demo):
     assert level < 1.0 and abs(errors.attitude_enu[k, 2]) / ARCMIN < 3.0
     assert np.all(np.abs(errors.gyro_bias_flu[k]) < 0.5 * np.abs(truth.gyro_bias_flu))
     assert "ALIGNED after" in stdout and "truth" in stdout
+
+
+def test_summary_outputs_keep_the_first_the_first_aligned_and_the_last():
+    from types import SimpleNamespace
+
+    S = AlignmentState
+    outs = [SimpleNamespace(t=float(k), state=s) for k, s in enumerate(
+        [S.ALIGNING, S.ALIGNING, S.ALIGNED, S.ALIGNING, S.ALIGNED, S.FREE_INERTIAL])]
+    kept = align.SummaryOutputs()
+    assert kept.kept() == [] and kept.count == 0
+    for o in outs:
+        kept.add(o)
+    assert kept.count == 6 and [o.t for o in kept.kept()] == [0.0, 2.0, 5.0]
+    assert metrics.first_time_in_state(kept.kept(), S.ALIGNED) == 2.0
+    once = align.SummaryOutputs()
+    once.add(outs[2])
+    assert once.kept() == [outs[2]]
+
+
+def test_streamed_outputs_give_the_same_summary_and_the_same_bag(demo, tmp_path):
+    """keep_outputs=False (the command) keeps at most three outputs of each filter, and the
+    summary, side by side with a shadow filter too, and the output bag are those of the run
+    that keeps every output."""
+    bag, stdout, result, truth = demo
+    node = {**result.node_params, "shadow_filters": "kf"}
+    every = align.align_bag(bag, tmp_path / "every", result.params, node)
+    streamed = align.align_bag(bag, tmp_path / "streamed", result.params, node,
+                               keep_outputs=False)
+    assert streamed.epochs == every.epochs == len(every.outputs) > 100
+    assert len(streamed.outputs) <= 3 and all(len(o) <= 3 for o in
+                                              streamed.shadow_outputs.values())
+    text = align.summary(every, truth).splitlines()
+    assert align.summary(streamed, truth).splitlines()[1:] == text[1:]
+    assert any(line.startswith("filters side by side") for line in text)
+    assert stdout.splitlines()[1:] == align.summary(result, truth).splitlines()[1:]
+    raw = []
+    for name in ("every", "streamed"):
+        with io.open_bag(tmp_path / name) as reader:
+            raw.append(list(io.messages(reader)))
+    assert raw[0] == raw[1] and len(raw[0]) > 1000

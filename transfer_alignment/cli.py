@@ -77,7 +77,8 @@ def _cmd_align_bag(args) -> int:
                 raise io.BagError(f"truth file {truth_file}: {err}") from None
         result = align.align_bag(args.input, args.output, params, node_params, remap,
                                  args.namespace, args.storage, args.overwrite,
-                                 progress=not args.no_progress and sys.stderr.isatty())
+                                 progress=not args.no_progress and sys.stderr.isatty(),
+                                 keep_outputs=False)
         result.ignored_params = ignored
         print(align.summary(result, truth))
         sidecar = Path(args.input) / make.PARAMS_FILE

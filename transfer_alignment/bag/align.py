@@ -117,15 +117,47 @@ def input_topics(types: Mapping[str, str], namespace: str = "/",
 
 
 # ---------------------------------------------------------------------------- the run
+class SummaryOutputs:
+    """What :func:`summary` reads of a stream of outputs, in constant memory: the first, the
+    first ALIGNED and the latest output (:meth:`kept`, in time order) and the ``count``."""
+
+    __slots__ = ("count", "_first", "_aligned", "_last")
+
+    def __init__(self):
+        self.count = 0
+        self._first = self._aligned = self._last = None
+
+    def add(self, out) -> None:
+        from transfer_alignment.align.types import AlignmentState
+
+        self.count += 1
+        if self._first is None:
+            self._first = out
+        if self._aligned is None and out.state == AlignmentState.ALIGNED:
+            self._aligned = out
+        self._last = out
+
+    def kept(self) -> list:
+        """The kept outputs, in time order, each once."""
+        out: list = []
+        for o in (self._first, self._aligned, self._last):
+            if o is not None and all(o is not k for k in out):
+                out.append(o)
+        return out
+
+
 @dataclass
 class AlignBagResult:
-    """What an align-bag run did: the aligner ``outputs``, the ``intake`` (its counters), the
-    ``topics`` used ({contract: bag topic}), the number of input ``messages`` read, the bag
-    time they span (``span_s``), the wall time (``elapsed_s``) and the output bag with the
-    number of messages ``written``; the aligner ``params`` and the ``node_params``; the
-    outputs of each shadow filter (``shadow_filters``) in ``shadow_outputs``."""
+    """What an align-bag run did: the aligner ``outputs`` (every one, or with
+    ``keep_outputs=False`` only the :class:`SummaryOutputs` ones) and their number
+    ``epochs``, the ``intake`` (its counters), the ``topics`` used ({contract: bag topic}), the
+    number of input ``messages`` read, the bag time they span (``span_s``), the wall time
+    (``elapsed_s``) and the output bag with the number of messages ``written``; the aligner
+    ``params`` and the ``node_params``; the outputs of each shadow filter
+    (``shadow_filters``) in ``shadow_outputs`` (every one, or the kept ones)."""
 
     outputs: list
+    epochs: int
     intake: Any
     topics: dict
     messages: int
@@ -148,11 +180,13 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
               node_params: Mapping[str, Any] | None = None,
               remap: Mapping[str, str] | None = None, namespace: str = "/",
               storage: str = "mcap", overwrite: bool = False,
-              progress: bool = False) -> AlignBagResult:
+              progress: bool = False, keep_outputs: bool = True) -> AlignBagResult:
     """Run the aligner over ``input_bag`` and write every output topic to the new bag
     ``output`` (module docstring).  ``params``: aligner parameters (validated; defaults for
     the rest); ``node_params``: the alignment node's own (intake frames and axes,
-    ``diagnostics_period_s``; defaults for the rest)."""
+    ``diagnostics_period_s``; defaults for the rest).  ``keep_outputs=False`` keeps only what
+    :func:`summary` reads (:class:`SummaryOutputs`), so that memory stays flat with the length
+    of the flight (the ``align-bag`` command)."""
     from transfer_alignment.align import params as P
     from transfer_alignment.align.aligner import Aligner
     from transfer_alignment.align.shadow import SideBySide, parse_shadow_filters
@@ -185,8 +219,11 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
                                 node_params["slave_frame"], params["filter"],
                                 MessageTypes(**cdr.MESSAGE_CLASSES))
-        outputs: list = []
-        shadow_outputs: dict[str, list] = {name: [] for name in shadows}
+        kept = SummaryOutputs()
+        outputs: list | None = [] if keep_outputs else None
+        shadow_kept = {name: SummaryOutputs() for name in shadows}
+        shadow_outputs: dict[str, list] | None = ({name: [] for name in shadows}
+                                                  if keep_outputs else None)
         first_ns = last_ns = None
         n = 0
         with io.BagWriter(out_path, storage) as bag:
@@ -216,7 +253,9 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                                                   [msgs.status])
                         bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
                         next_diag_ns = log_ns + diag_period_ns
-                    outputs.append(out)
+                    kept.add(out)
+                    if outputs is not None:
+                        outputs.append(out)
                 for name, outs_of in (aligner.take_shadow_outputs() if shadows else {}).items():
                     for out in outs_of:
                         est = builder.estimates(out)
@@ -224,7 +263,10 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                         log_ns = st.sec * NS_PER_S + st.nanosec
                         for field, conn, encode in shadow_conns[name]:
                             bag.write_raw(conn, log_ns, encode(getattr(est, field)))
-                    shadow_outputs[name] += outs_of
+                    for out in outs_of:
+                        shadow_kept[name].add(out)
+                    if shadow_outputs is not None:
+                        shadow_outputs[name] += outs_of
 
             stream = io.messages(reader, list(by_bag))
             if progress:
@@ -255,8 +297,11 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                     stream.close()
             written = bag.count
     span = 0.0 if first_ns is None else (last_ns - first_ns) / NS_PER_S
-    return AlignBagResult(outputs, intake, topics, n, span, time.perf_counter() - t_start,
-                          out_path, written, params, node_params,
+    if outputs is None:
+        outputs = kept.kept()
+        shadow_outputs = {name: k.kept() for name, k in shadow_kept.items()}
+    return AlignBagResult(outputs, kept.count, intake, topics, n, span,
+                          time.perf_counter() - t_start, out_path, written, params, node_params,
                           shadow_outputs=shadow_outputs)
 
 
@@ -271,7 +316,7 @@ def summary(result: AlignBagResult, truth=None) -> str:
     outs = result.outputs
     lines = [f"{result.messages} input messages over {result.span_s:.1f} s of bag time in "
              f"{result.elapsed_s:.2f} s ({result.real_time_factor:.0f}x real time); "
-             f"{len(outs)} epochs, {result.written} messages written to {result.output}",
+             f"{result.epochs} epochs, {result.written} messages written to {result.output}",
              "inputs: " + ", ".join(f"{c} <- {t}" for c, t in sorted(result.topics.items()))]
     for topic, counters in result.intake.counters.items():
         if counters.received:
