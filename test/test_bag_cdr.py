@@ -96,6 +96,69 @@ def test_fast_odometry_decoding_equals_rosbags(stamp, frame, child, v):
     _decoded_equal(_odometry(stamp, frame, child, v), "nav_msgs/msg/Odometry")
 
 
+def _imu(stamp, frame, v) -> Imu:
+    """An Imu with every field from ``v`` (37 floats: orientation, its covariance, rate, its
+    covariance, specific force, its covariance)."""
+    m = Imu()
+    m.header.stamp, m.header.frame_id = stamp, frame
+    o, w, a = m.orientation, m.angular_velocity, m.linear_acceleration
+    o.x, o.y, o.z, o.w = v[0:4]
+    m.orientation_covariance = v[4:13]
+    w.x, w.y, w.z = v[13:16]
+    m.angular_velocity_covariance = v[16:25]
+    a.x, a.y, a.z = v[25:28]
+    m.linear_acceleration_covariance = v[28:37]
+    return m
+
+
+def _bulk_equals_one_by_one(msgs, msgtype):
+    """The bulk decoder on the serialised ``msgs`` gives the one-by-one decoder's objects, bit
+    for bit (-0.0 kept apart from 0.0)."""
+    raws = [serialize_message(m) for m in msgs]
+    bulk = cdr.BULK[msgtype](raws)
+    assert bulk is not None
+    bulk = list(bulk)
+    assert len(bulk) == len(raws)
+    for got, raw in zip(bulk, raws):
+        a, b = _fields(got), _fields(cdr.FAST[msgtype](raw))
+        assert a.keys() == b.keys()
+        for k in a:
+            assert repr(a[k]) == repr(b[k]), k
+
+
+BATCH_VALUES = st.lists(FLOATS | st.sampled_from([0.0, -0.0, 1.0]), min_size=85,
+                        max_size=85)
+
+
+@SETTINGS
+@given(st.lists(st.tuples(STAMPS, BATCH_VALUES), min_size=1, max_size=6), TEXT, TEXT,
+       st.booleans())
+def test_bulk_decoding_equals_decoding_one_by_one(items, frame, child, constant_covariance):
+    """A batch of one layout (the same frame ids), covariances constant over the batch (shared
+    by the bulk decoder) or not."""
+    if constant_covariance:
+        v0 = items[0][1]
+        items = [(stamp, v[:4] + v0[4:13] + v[13:16] + v0[16:25] + v[25:28] + v0[28:43]
+                  + v[43:49] + v0[49:85]) for stamp, v in items]
+    _bulk_equals_one_by_one([_imu(stamp, frame, v[:37]) for stamp, v in items],
+                            "sensor_msgs/msg/Imu")
+    _bulk_equals_one_by_one([_odometry(stamp, frame, child, v) for stamp, v in items],
+                            "nav_msgs/msg/Odometry")
+
+
+def test_bulk_decoding_refuses_batches_of_mixed_layouts():
+    stamp, v = Time(sec=5, nanosec=7), [0.5] * 85
+    imus = [serialize_message(_imu(stamp, "imu", v[:37])) for _ in range(2)]
+    assert cdr.imu_many(imus) is not None
+    for mixed in ([serialize_message(_imu(stamp, f, v[:37])) for f in ("imu", "imv")],
+                  [serialize_message(_imu(stamp, f, v[:37])) for f in ("imu", "imu_2")],
+                  [imus[0], imus[0] + b"\x00"], [imus[0], imus[0][:-8]],
+                  [imus[0], b"\x00\x00" + imus[0][2:]]):
+        assert cdr.imu_many(mixed) is None
+    odoms = [serialize_message(_odometry(stamp, "enu", c, v)) for c in ("a", "a", "b")]
+    assert cdr.odometry_many(odoms[:2]) is not None and cdr.odometry_many(odoms) is None
+
+
 def _fix(stamp, frame, status, service, v, cov_type) -> NavSatFix:
     """A NavSatFix with every field given (``v``: latitude, longitude, altitude, then the 9
     position covariance entries)."""

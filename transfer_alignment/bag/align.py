@@ -27,7 +27,7 @@ import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Mapping
+from typing import Any, Iterator, Mapping
 
 from . import io
 from .io import BagError
@@ -117,6 +117,41 @@ def input_topics(types: Mapping[str, str], namespace: str = "/",
 
 
 # ---------------------------------------------------------------------------- the run
+def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple[str, int, Any]]:
+    """``(bag topic, log time ns, message)`` of the topics ``types`` ({bag topic: msgtype}) of
+    an open reader in log-time order; IMU and odometry decoded in bulk a batch at a time
+    (cdr.BULK), anything else one by one (cdr.decoder).  BagError naming the first corrupt
+    message (of bag ``source``); the messages before it are delivered."""
+    from . import cdr
+
+    ts = io.typestore()
+    one = {topic: cdr.decoder(msgtype, ts) for topic, msgtype in types.items()}
+    bulk = {topic: cdr.BULK[msgtype] for topic, msgtype in types.items() if msgtype in cdr.BULK}
+    n = 0
+    for batch in io.message_batches(reader, list(types)):
+        decoded = {}
+        for topic, many in bulk.items():
+            raws = [raw for t, _, raw in batch if t == topic]
+            try:
+                msgs = many(raws) if raws else None
+            except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
+                msgs = None
+            if msgs is not None:
+                decoded[topic] = iter(msgs)
+        for topic, log_ns, raw in batch:
+            n += 1
+            it = decoded.get(topic)
+            if it is not None:
+                yield topic, log_ns, next(it)
+                continue
+            try:
+                msg = one[topic](raw)
+            except Exception as err:  # noqa: BLE001 - a corrupt message payload
+                raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) is "
+                               f"corrupt ({io.describe(err)})") from None
+            yield topic, log_ns, msg
+
+
 class SummaryOutputs:
     """What :func:`summary` reads of a stream of outputs, in constant memory: the first, the
     first ALIGNED and the latest output (:meth:`kept`, in time order) and the ``count``."""
@@ -214,8 +249,7 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         intake = MessageIntake(aligner, node_params)
         handler = {"slave/imu": intake.on_slave_imu, "master/odometry": intake.on_master_odometry,
                    "master/fix": intake.on_master_fix, "master/imu": intake.on_master_imu}
-        ts = io.typestore()
-        dispatch = {bag: (cdr.decoder(INPUTS[c], ts), handler[c]) for bag, c in by_bag.items()}
+        handle_of = {bag: handler[c] for bag, c in by_bag.items()}
         builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
                                 node_params["slave_frame"], params["filter"],
                                 MessageTypes(**cdr.MESSAGE_CLASSES))
@@ -268,25 +302,20 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                     if shadow_outputs is not None:
                         shadow_outputs[name] += outs_of
 
-            stream = io.messages(reader, list(by_bag))
+            stream = decoded_messages(reader, {bag: INPUTS[c] for bag, c in by_bag.items()},
+                                      input_bag)
             if progress:
                 from tqdm import tqdm
 
                 stream = tqdm(stream, total=total, unit="msg", unit_scale=True,
                               desc="align-bag", file=sys.stderr, mininterval=0.5)
             try:
-                for topic, log_ns, raw in stream:
+                for topic, log_ns, msg in stream:
                     if first_ns is None:
                         first_ns = log_ns
                     last_ns = log_ns
                     n += 1
-                    decode, handle = dispatch[topic]
-                    try:
-                        msg = decode(raw)
-                    except Exception as err:  # noqa: BLE001 - a corrupt message payload
-                        raise BagError(f"{input_bag}: message {n} ({topic}, log time "
-                                       f"{log_ns} ns) is corrupt ({io.describe(err)})") from None
-                    outs = handle(msg)
+                    outs = handle_of[topic](msg)
                     if outs:
                         write(outs)
                 write(intake.flush())

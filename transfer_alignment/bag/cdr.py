@@ -6,7 +6,10 @@ nav_msgs/Odometry (numpy arrays for every covariance); the three input types hav
 apart from their frame-id strings, so one ``struct.unpack_from`` of all their doubles and a few
 slotted objects do it in a few microseconds.  The objects carry the message field names that
 the intake (ros/intake.py, ros/convert.py) reads, covariances as tuples; anything else (other
-types, big-endian or XCDR2 encapsulation) goes through rosbags (:func:`decoder`).
+types, big-endian or XCDR2 encapsulation) goes through rosbags (:func:`decoder`).  A batch of
+IMU or odometry payloads of one layout (an mcap chunk's) decodes together (:data:`BULK`); that
+saves about 5 % of reading + decoding only, as the objects the intake reads, built one per
+message either way, cost most.
 
 Encoding: ``rclpy.serialization.serialize_message`` takes 10-150 us per output message (the
 status with its key/values the most); :func:`encoder` packs the output types of the contract
@@ -21,7 +24,7 @@ sequence a uint32 count then the elements.
 from __future__ import annotations
 
 import struct
-from typing import Callable
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -280,6 +283,90 @@ def nav_sat_fix(raw: bytes) -> NavSatFix:
     pos += -(pos - 4) % 8
     d = _FIX.unpack_from(raw, pos)
     return NavSatFix(header, status, d[0], d[1], d[2], d[3:12], d[12])
+
+
+def _rows(raws: list[bytes], start: int, size: int):
+    """The equal-length payloads ``raws`` as a (N, length) uint8 array when their bytes before
+    ``start`` agree apart from the stamp (encapsulation, frame ids) and each is ``start +
+    size`` long; None otherwise."""
+    length = start + size
+    if any(len(r) != length for r in raws):
+        return None
+    a = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), length)
+    head = a[:, :start]
+    if not ((head[:, :4] == head[0, :4]).all() and (head[:, 12:] == head[0, 12:]).all()):
+        return None
+    return a
+
+
+def _block(d: np.ndarray, lo: int, hi: int) -> list:
+    """Columns lo:hi of the doubles ``d`` as one tuple per row, the same tuple object for all
+    rows when their bits agree (a driver's constant covariance)."""
+    bits = d.view("<i8")[:, lo:hi]
+    if (bits == bits[0]).all():
+        return [tuple(d[0, lo:hi].tolist())] * len(d)
+    return [tuple(r) for r in d[:, lo:hi].tolist()]
+
+
+def _stamps(a: np.ndarray) -> tuple[list, list]:
+    """sec, nanosec of every row's header."""
+    st = np.ascontiguousarray(a[:, 4:12])
+    return st[:, :4].view("<i4")[:, 0].tolist(), st[:, 4:].view("<u4")[:, 0].tolist()
+
+
+def imu_many(raws: list[bytes]) -> Iterator[Imu] | None:
+    """:func:`imu` of little-endian CDR payloads of one layout (the same frame id) decoded
+    together: one numpy view instead of an unpack per message, the covariances of the whole
+    batch shared when they do not change, the objects built as they are consumed (alive all
+    at once they cost more in allocation and garbage collection than the unpacking saves);
+    None for payloads that differ in layout (decode those one by one)."""
+    first = raws[0]
+    if first[:2] != _CDR_LE:
+        return None
+    end = 16 + _STAMP_LEN.unpack_from(first, 4)[2]
+    start = end + -(end - 4) % 8
+    a = _rows(raws, start, _IMU.size)
+    if a is None:
+        return None
+    d = np.ascontiguousarray(a[:, start:]).view("<f8")
+    frame = first[16:end - 1].decode()
+    secs, nsecs = _stamps(a)
+    v = d[:, [0, 1, 2, 3, 13, 14, 15, 25, 26, 27]].tolist()
+    return (Imu(Header(Time(s, ns), frame), Quaternion(r[0], r[1], r[2], r[3]), oc,
+                Vector3(r[4], r[5], r[6]), gc, Vector3(r[7], r[8], r[9]), ac)
+            for s, ns, r, oc, gc, ac in zip(secs, nsecs, v, _block(d, 4, 13), _block(d, 16, 25),
+                                            _block(d, 28, 37)))
+
+
+def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
+    """:func:`odometry` of little-endian CDR payloads of one layout decoded together (as
+    :func:`imu_many`); None for payloads that differ in layout."""
+    first = raws[0]
+    if first[:2] != _CDR_LE:
+        return None
+    header, pos = _header(first)
+    child, pos = _string(first, pos)
+    start = pos + -(pos - 4) % 8
+    a = _rows(raws, start, _ODOM.size)
+    if a is None:
+        return None
+    d = np.ascontiguousarray(a[:, start:]).view("<f8")
+    secs, nsecs = _stamps(a)
+    v = d[:, [0, 1, 2, 3, 4, 5, 6, 43, 44, 45, 46, 47, 48]].tolist()
+    frame = header.frame_id
+    return (Odometry(Header(Time(s, ns), frame), child,
+                     PoseWithCovariance(Pose(Vector3(r[0], r[1], r[2]),
+                                             Quaternion(r[3], r[4], r[5], r[6])), pc),
+                     TwistWithCovariance(Twist(Vector3(r[7], r[8], r[9]),
+                                               Vector3(r[10], r[11], r[12])), tc))
+            for s, ns, r, pc, tc in zip(secs, nsecs, v, _block(d, 7, 43), _block(d, 49, 85)))
+
+
+#: Bulk decoders of the input types whose payloads repeat one layout.
+BULK: dict[str, Callable[[list], Iterator | None]] = {
+    "sensor_msgs/msg/Imu": imu_many,
+    "nav_msgs/msg/Odometry": odometry_many,
+}
 
 
 FAST: dict[str, Callable[[bytes], object]] = {

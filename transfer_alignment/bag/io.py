@@ -4,7 +4,8 @@
   (missing path, not a bag, unreadable metadata, truncated or corrupt storage) is a
   :class:`BagError` whose message says what is wrong in one line.
 - :func:`messages` yields ``(topic, log time ns, raw CDR bytes)`` in log-time order and turns a
-  failure in the middle of the storage into a BagError naming how far it got.
+  failure in the middle of the storage into a BagError naming how far it got;
+  :func:`message_batches` yields the same in lists (an mcap chunk at a time) for bulk decoding.
 - :class:`BagWriter` writes rclpy messages (``rclpy.serialization.serialize_message``) or raw
   CDR bytes; connection types come from the Jazzy typestore, so the type hashes in the
   metadata are those rclpy computes.  mcap chunks are zstd-compressed (transparent to every
@@ -118,24 +119,55 @@ def messages(reader, topics: Sequence[str] | None = None, start_ns: int | None =
     """``(topic, log time ns, raw CDR)`` of ``topics`` (all if None) in log-time order, from
     ``start_ns`` (inclusive) to ``stop_ns`` (exclusive); BagError if the storage fails on the
     way (the messages before are delivered)."""
+    for batch in message_batches(reader, topics, start_ns, stop_ns):
+        yield from batch
+
+
+#: Messages per batch of :func:`message_batches` where the storage has no chunks.
+BATCH = 1000
+
+
+def message_batches(reader, topics: Sequence[str] | None = None, start_ns: int | None = None,
+                    stop_ns: int | None = None) -> Iterator[list[tuple[str, int, bytes]]]:
+    """The messages of :func:`messages` in lists (an mcap chunk's, or :data:`BATCH` at a time),
+    for decoding in bulk; BagError if the storage fails on the way (the batches before are
+    delivered)."""
     conns = [c for c in reader.connections if topics is None or c.topic in topics]
     if not conns:
         return
     it = _mcap_messages(reader, {c.topic for c in conns}, start_ns, stop_ns)
     if it is None:
-        it = ((c.topic, log_ns, raw) for c, log_ns, raw in
-              reader.messages(connections=conns, start=start_ns, stop=stop_ns))
+        it = _batched((c.topic, log_ns, raw) for c, log_ns, raw in
+                      reader.messages(connections=conns, start=start_ns, stop=stop_ns))
     n = 0
     while True:
         try:
-            item = next(it)
+            batch = next(it)
         except StopIteration:
             return
         except Exception as err:  # noqa: BLE001 - a storage failure mid-bag
             raise BagError(f"{reader.path}: the bag is corrupt after {n} messages "
                            f"({describe(err)})") from None
-        n += 1
-        yield item
+        n += len(batch)
+        yield batch
+
+
+def _batched(items: Iterator) -> Iterator[list]:
+    """``items`` in lists of :data:`BATCH`; a failure of ``items`` delivers the list so far
+    first, then raises."""
+    batch: list = []
+    try:
+        for item in items:
+            batch.append(item)
+            if len(batch) == BATCH:
+                yield batch
+                batch = []
+    except Exception:
+        if batch:
+            yield batch
+        raise
+    if batch:
+        yield batch
 
 
 _MCAP_RECORD = struct.Struct("<BQ")     # opcode, length
@@ -144,8 +176,8 @@ _MCAP_CRC = struct.Struct("<I")
 
 
 def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int | None):
-    """The messages of a single-file, chunk-indexed mcap bag straight from its chunks (about 1
-    us per message instead of rosbags' 5), in the same order as rosbags' reader: by log time,
+    """The messages of a single-file, chunk-indexed mcap bag straight from its chunks, a list
+    per chunk (about 1 us per message instead of rosbags' 5), in the same order as rosbags' reader: by log time,
     ties in file order.  None (use rosbags) for any other layout, or chunks that overlap in
     time.  Relies on the chunk index rosbags' McapReader keeps (rosbags 0.11)."""
     from rosbags.rosbag2.storage_mcap import McapReader, decompress
@@ -188,7 +220,8 @@ def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int 
             if pos != end:
                 raise BagError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
             found.sort(key=_log_time)       # stable: ties keep their order in the file
-            yield from found
+            if found:
+                yield found
 
     return generate()
 
