@@ -10,7 +10,8 @@ before the compiled strapdown and the streamed outputs), exported with ``git arc
 temporary directory and run by the same interpreter.
 
 Rows:
-- start-up: importing what align-bag imports (the numba kernels loaded from their cache);
+- start-up: importing what align-bag imports (the numba kernels loaded from their cache; once
+  more with an empty cache, as after a fresh install, where they are compiled);
 - the ``align-bag`` command (a new process: start-up, reading, intake, aligner, writing every
   output), wall and CPU time of the best of ``--repeats``, max RSS, multiple of real time and
   the ratio to the baseline; the two output bags are compared message by message;
@@ -40,6 +41,7 @@ ROOT = Path(__file__).resolve().parents[1]
 BASELINE = "fac1f91"
 IMPORTS = ("import transfer_alignment.bag.align, transfer_alignment.align.aligner, "
            "transfer_alignment.ros.intake, transfer_alignment.ros.outputs")
+CLI = "from transfer_alignment.cli import main; sys.exit(main())"
 
 
 def best_of(repeats: int, fn) -> tuple[float, float]:
@@ -81,18 +83,26 @@ def export(rev: str, dest: Path) -> Path:
     return dest
 
 
-def child(tree: Path, code: str, *args: str) -> tuple[float, float, float]:
-    """Run ``code`` with ``tree`` first on sys.path in a new interpreter: (wall s, CPU s, max
-    RSS MB)."""
-    prog = f"import sys; sys.path.insert(0, {str(tree)!r}); sys.argv[1:] = {list(args)!r}; {code}"
-    w0 = time.perf_counter()
-    proc = subprocess.Popen([sys.executable, "-c", prog], stdout=subprocess.DEVNULL)
-    _, status, ru = os.wait4(proc.pid, 0)
-    wall = time.perf_counter() - w0
-    proc.returncode = os.waitstatus_to_exitcode(status)
-    if proc.returncode:
-        raise SystemExit(f"{tree}: {code} {' '.join(args)} failed ({proc.returncode})")
-    return wall, ru.ru_utime + ru.ru_stime, ru.ru_maxrss / 1024.0
+def child(tree: Path, code: str, *args: str, env: dict | None = None
+          ) -> tuple[float, float, float]:
+    """Run ``code`` with ``tree`` first on sys.path in a new interpreter (environment
+    variables ``env`` added): (wall s, CPU s, max RSS MB).  The RSS is the child's own VmHWM
+    (the ru_maxrss of a child counts the memory of this process it was forked from)."""
+    with tempfile.NamedTemporaryFile("r", suffix=".hwm") as hwm:
+        prog = "\n".join((
+            "import sys", f"sys.path.insert(0, {str(tree)!r})", f"sys.argv[1:] = {list(args)!r}",
+            "try:", f"    {code}", "finally:", f"    open({hwm.name!r}, 'w').write(next(",
+            "        s for s in open('/proc/self/status') if s.startswith('VmHWM')))"))
+        w0 = time.perf_counter()
+        proc = subprocess.Popen([sys.executable, "-c", prog], stdout=subprocess.DEVNULL,
+                                env={**os.environ, **(env or {})})
+        _, status, ru = os.wait4(proc.pid, 0)
+        wall = time.perf_counter() - w0
+        proc.returncode = os.waitstatus_to_exitcode(status)
+        if proc.returncode:
+            raise SystemExit(f"{tree}: {code} {' '.join(args)} failed ({proc.returncode})")
+        rss_mb = int(hwm.read().split()[1]) / 1024.0      # "VmHWM:  123456 kB"
+    return wall, ru.ru_utime + ru.ru_stime, rss_mb
 
 
 def same_bags(a: Path, b: Path) -> str:
@@ -135,11 +145,14 @@ def main() -> None:
         trees = {"baseline": export(args.baseline, tmp / "baseline"), "current": ROOT}
 
         print(f"{span:.0f} s flight; baseline {args.baseline}")
-        print(f"{'':<22}{'wall s':>8}{'cpu s':>8}{'max RSS MB':>12}{'x real time':>13}"
-              f"{'speed-up (wall)':>17}")
+        fresh = child(ROOT, IMPORTS, env={"NUMBA_CACHE_DIR": str(tmp / "empty_cache")})
+        print(f"start-up of the current tree with an empty kernel cache (a fresh install): "
+              f"{fresh[0]:.2f} s wall, {fresh[1]:.2f} s CPU")
+        print(f"{'':<28}{'wall s':>8}{'cpu s':>8}{'max RSS MB':>12}{'x real time':>13}"
+              f"{'speed-up wall':>15}{'cpu':>7}")
         for what, code, argv in (
                 ("start-up (imports)", IMPORTS, ()),
-                ("align-bag", "from transfer_alignment.cli import main; sys.exit(main())",
+                ("align-bag", CLI,
                  ("align-bag", str(bag), "--params-file", str(bag / make.PARAMS_FILE),
                   "--no-progress", "--overwrite", "--output"))):
             rows = {}
@@ -148,10 +161,10 @@ def main() -> None:
                 rows[name] = min((child(tree, code, *argv, *out) for _ in range(args.repeats)),
                                  key=lambda r: r[0])
             for name, (wall, cpu, rss) in rows.items():
-                ratio = rows["baseline"][0] / wall
+                base = rows["baseline"]
                 rt = f"{span / wall:13.0f}" if argv else f"{'':>13}"
-                print(f"{what + ' ' + name:<22}{wall:8.2f}{cpu:8.2f}{rss:12.0f}{rt}"
-                      f"{ratio:16.2f}x")
+                print(f"{what + ' ' + name:<28}{wall:8.2f}{cpu:8.2f}{rss:12.0f}{rt}"
+                      f"{base[0] / wall:14.2f}x{base[1] / cpu:6.2f}x")
         print("output bags, baseline vs current:", same_bags(tmp / "out_baseline",
                                                             tmp / "out_current"))
 

@@ -177,9 +177,10 @@ _MCAP_CRC = struct.Struct("<I")
 
 def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int | None):
     """The messages of a single-file, chunk-indexed mcap bag straight from its chunks, a list
-    per chunk (about 1 us per message instead of rosbags' 5), in the same order as rosbags' reader: by log time,
-    ties in file order.  None (use rosbags) for any other layout, or chunks that overlap in
-    time.  Relies on the chunk index rosbags' McapReader keeps (rosbags 0.11)."""
+    per chunk (about 1 us per message instead of rosbags' 5), in the same order as rosbags'
+    reader: by log time, ties in file order.  None (use rosbags) for any other layout, or
+    chunks that overlap in time.  Relies on the chunk index rosbags' McapReader keeps
+    (rosbags 0.11)."""
     from rosbags.rosbag2.storage_mcap import McapReader, decompress
 
     storage = getattr(reader, "storage", None)
