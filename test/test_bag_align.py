@@ -147,6 +147,8 @@ def test_streamed_outputs_give_the_same_summary_and_the_same_bag(demo, tmp_path)
                                               streamed.shadow_outputs.values())
     text = align.summary(every, truth).splitlines()
     assert align.summary(streamed, truth).splitlines()[1:] == text[1:]
+    small = make.load_truth(bag / make.TRUTH_FILE, at_s=[o.t for o in streamed.outputs])
+    assert len(small.t) <= 3 and align.summary(streamed, small).splitlines()[1:] == text[1:]
     assert any(line.startswith("filters side by side") for line in text)
     assert stdout.splitlines()[1:] == align.summary(result, truth).splitlines()[1:]
     raw = []

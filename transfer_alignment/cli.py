@@ -70,16 +70,16 @@ def _cmd_align_bag(args) -> int:
         remap = io.parse_remaps(args.remap, args.namespace)
         truth = None
         truth_file = args.truth or (None if args.no_truth else make.truth_path(args.input))
-        if truth_file:
-            try:
-                truth = make.load_truth(truth_file)
-            except (OSError, ValueError) as err:
-                raise io.BagError(f"truth file {truth_file}: {err}") from None
         result = align.align_bag(args.input, args.output, params, node_params, remap,
                                  args.namespace, args.storage, args.overwrite,
                                  progress=not args.no_progress and sys.stderr.isatty(),
                                  keep_outputs=False)
         result.ignored_params = ignored
+        if truth_file:      # after the run, and only the samples of the kept outputs
+            try:
+                truth = make.load_truth(truth_file, at_s=[o.t for o in result.outputs])
+            except (OSError, ValueError) as err:
+                raise io.BagError(f"truth file {truth_file}: {err}") from None
         print(align.summary(result, truth))
         sidecar = Path(args.input) / make.PARAMS_FILE
         if args.params_file is None and sidecar.is_file():

@@ -36,6 +36,8 @@ DEFAULT_START_TIME_S = 1_594_080_000
 NS_PER_S = 1_000_000_000
 _TRUTH_ARRAYS = ("t", "q_flu_enu", "v_enu", "lat", "lon", "h", "gyro_bias_flu",
                  "accel_bias_flu", "lever_arm_m", "mounting_rpy_rad")
+#: The truth arrays of one row per slave stamp.
+_TRUTH_SAMPLES = ("t", "q_flu_enu", "v_enu", "lat", "lon", "h")
 
 INPUT_TYPES = {
     "slave/imu": "sensor_msgs/msg/Imu",
@@ -91,11 +93,21 @@ def save_truth(path: Path, flight, start_ns: int) -> BagTruth:
     return truth
 
 
-def load_truth(path: str | Path) -> BagTruth:
-    """A truth sidecar (``truth.npz``); ValueError for a file that is not one."""
+def load_truth(path: str | Path, at_s=None) -> BagTruth:
+    """A truth sidecar (``truth.npz``); ValueError for a file that is not one.  With ``at_s``
+    (epoch stamps, s, bag time base) only the samples eval.metrics compares those epochs with,
+    so that the truth of a long flight is never held whole (one array at a time is read)."""
+    from transfer_alignment.eval.metrics import truth_indices
+
     try:
         with np.load(path, allow_pickle=False) as z:
-            return BagTruth(**{k: np.asarray(z[k]) for k in _TRUTH_ARRAYS},
+            keep = None if at_s is None else np.unique(truth_indices(z["t"], at_s))
+
+            def array(k):
+                a = np.asarray(z[k])
+                return a if keep is None or k not in _TRUTH_SAMPLES else a[keep]
+
+            return BagTruth(**{k: array(k) for k in _TRUTH_ARRAYS},
                             master_latency_s=float(z["master_latency_s"]),
                             align_duration_s=float(z["align_duration_s"]),
                             scenario=json.loads(str(z["scenario_json"])), seed=int(z["seed"]),

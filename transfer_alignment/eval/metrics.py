@@ -41,10 +41,9 @@ def navigation_errors(t, q_flu_enu, v_enu, lat, lon, h, truth):
     (K, 3), ``lat``/``lon`` (K,) rad, ``h`` (K,) m) against ``truth`` (arrays ``t``,
     ``q_flu_enu``, ``v_enu``, ``lat``, ``lon``, ``h``). Epochs fall on truth stamps; the first
     truth sample at or after each epoch (within 1 ns) is used. Returns three (K, 3) arrays."""
-    t_truth = np.asarray(truth.t)
     t = np.asarray(t, dtype=float)
     K = len(t)
-    idx = np.clip(np.searchsorted(t_truth, t - 1e-9), 0, len(t_truth) - 1)
+    idx = truth_indices(truth.t, t)
     attitude = np.empty((K, 3))
     position = np.empty((K, 3))
     for k, i in enumerate(idx):
@@ -55,6 +54,14 @@ def navigation_errors(t, q_flu_enu, v_enu, lat, lon, h, truth):
                                                truth.lat[i], truth.lon[i], truth.h[i])
     velocity = np.asarray(v_enu, dtype=float).reshape(K, 3) - np.asarray(truth.v_enu)[idx]
     return attitude, velocity, position
+
+
+def truth_indices(t_truth, t) -> np.ndarray:
+    """Index into the truth stamps ``t_truth`` (s) of the sample used for each epoch ``t`` (s):
+    the first at or after it (within 1 ns), the last one past the end."""
+    t_truth = np.asarray(t_truth)
+    return np.clip(np.searchsorted(t_truth, np.asarray(t, dtype=float) - 1e-9), 0,
+                   len(t_truth) - 1)
 
 
 def run_errors(outputs: list[AlignmentOutput], truth) -> RunErrors:
