@@ -208,21 +208,26 @@
     # the criteria must hold this long before ALIGNED, s.
     # Range [0, 10000]. Live: may change while running.
     aligned_hold_s: 5.0
-    # local ENU world frame: expected header.frame_id of master/odometry and frame of
-    # slave/odometry; empty accepts any input frame.
+    # local ENU world frame: frame of slave/odometry; with frame_id_check strict, the expected
+    # header.frame_id of master/odometry (empty accepts any).
     # Fixed after start-up.
     world_frame: enu
-    # master body frame: expected child_frame_id of master/odometry and frame_id of master/fix
-    # and master/imu; empty accepts any.
+    # master body frame: with frame_id_check strict, the expected child_frame_id of
+    # master/odometry and frame_id of master/fix and master/imu (empty accepts any).
     # Fixed after start-up.
     master_frame: master_body
-    # slave IMU body frame: expected frame_id of slave/imu and frame of the bias estimates,
-    # slave/odometry child and slave/fix; empty accepts any input frame.
+    # slave IMU body frame: frame of the bias estimates, slave/odometry child and slave/fix;
+    # with frame_id_check strict, the expected frame_id of slave/imu (empty accepts any).
     # Fixed after start-up.
     slave_frame: slave_imu
 
 /**/alignment:
   ros__parameters:
+    # input frame ids: 'first_seen' accepts the ids each input topic first carries and refuses a
+    # later change (until alignment/reset); 'strict' requires world_frame / master_frame /
+    # slave_frame.
+    # One of: first_seen | strict. Fixed after start-up.
+    frame_id_check: first_seen
     # master/odometry is NED world and FRD body, master/imu FRD (converted to ENU / FLU on
     # intake).
     # Fixed after start-up.

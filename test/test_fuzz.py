@@ -139,7 +139,8 @@ def message_streams(draw):
 @FUZZ
 @given(message_streams())
 def test_the_intake_takes_any_messages_in_any_order_without_raising(stream):
-    intake = MessageIntake(Aligner(), {"world_frame": "", "master_frame": "", "slave_frame": ""})
+    intake = MessageIntake(Aligner(), {"frame_id_check": "strict", "world_frame": "",
+                                       "master_frame": "", "slave_frame": ""})
     handlers = {"slave": intake.on_slave_imu, "odom": intake.on_master_odometry,
                 "fix": intake.on_master_fix, "master_imu": intake.on_master_imu}
     outs = []

@@ -16,7 +16,8 @@ from transfer_alignment.align.types import (AlignmentOutput, AlignmentState, Imu
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.ros import convert as C
-from transfer_alignment.ros.intake import MASTER_FIX, MASTER_ODOMETRY, SLAVE_IMU, MessageIntake
+from transfer_alignment.ros.intake import (MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
+                                           MessageIntake)
 from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder
 
 LAT, LON, H = math.radians(32.0), math.radians(119.0), 100.0
@@ -45,6 +46,9 @@ class RecordingAligner:
 
     def add_master_imu(self, s):
         self.master_imu.append(s)
+
+    def reset(self):
+        pass
 
 
 def _t(ns):
@@ -142,28 +146,84 @@ def test_pairing_buffer_is_bounded():
     assert intake.unmatched[MASTER_ODOMETRY] == 5 and rec.master == []
 
 
-@pytest.mark.parametrize("topic, msg, field", [
-    (SLAVE_IMU, imu(S, frame="imu_link"), "frame_id"),
-    (MASTER_ODOMETRY, odom(S, frame="map"), "frame_id"),
-    (MASTER_ODOMETRY, odom(S, child="base_link"), "child_frame_id"),
-    (MASTER_FIX, fix(S, frame="gps"), "frame_id"),
-])
-def test_unexpected_frame_is_refused_counted_and_reported(topic, msg, field):
+#: (topic, a message with a foreign frame id in ``field``, field, the parameter naming it).
+FOREIGN_FRAMES = [
+    (SLAVE_IMU, lambda ns: imu(ns, frame="imu_link"), "frame_id", "slave_frame"),
+    (MASTER_ODOMETRY, lambda ns: odom(ns, frame="map"), "frame_id", "world_frame"),
+    (MASTER_ODOMETRY, lambda ns: odom(ns, child="base_link"), "child_frame_id", "master_frame"),
+    (MASTER_FIX, lambda ns: fix(ns, frame="gps"), "frame_id", "master_frame"),
+    (MASTER_IMU, lambda ns: imu(ns, frame="ins_link"), "frame_id", "master_frame"),
+]
+
+
+def _handler(intake, topic):
+    return {SLAVE_IMU: intake.on_slave_imu, MASTER_ODOMETRY: intake.on_master_odometry,
+            MASTER_FIX: intake.on_master_fix, MASTER_IMU: intake.on_master_imu}[topic]
+
+
+def _reached(rec, topic):
+    """Messages of ``topic`` that reached the aligner; None for odometry and fix (they wait
+    for their partner)."""
+    return {SLAVE_IMU: len(rec.slave), MASTER_IMU: len(rec.master_imu)}.get(topic)
+
+
+@pytest.mark.parametrize("topic, make, field, name", FOREIGN_FRAMES)
+def test_strict_refuses_an_unexpected_frame_and_names_the_parameter(topic, make, field, name):
     rec = RecordingAligner()
-    intake = MessageIntake(rec)
-    handler = {SLAVE_IMU: intake.on_slave_imu, MASTER_ODOMETRY: intake.on_master_odometry,
-               MASTER_FIX: intake.on_master_fix}[topic]
-    handler(msg)
+    intake = MessageIntake(rec, {"frame_id_check": "strict"})
+    _handler(intake, topic)(make(S))
     counters = intake.counters[topic]
     assert counters.rejected == {"bad frame": 1}
-    assert field in counters.last_rejection and "expected" in counters.last_rejection
-    assert rec.slave == [] and rec.master == []
+    text = counters.last_rejection
+    assert field in text and "expected" in text and name in text and "first_seen" in text
+    assert rec.slave == [] and rec.master == [] and rec.master_imu == []
 
 
-def test_empty_expected_frame_accepts_any():
+@pytest.mark.parametrize("topic, make, field, name", FOREIGN_FRAMES)
+def test_first_seen_learns_any_frame_and_refuses_a_later_change(topic, make, field, name):
     rec = RecordingAligner()
-    MessageIntake(rec, {"slave_frame": ""}).on_slave_imu(imu(S, frame="imu_link"))
-    assert len(rec.slave) == 1
+    intake = MessageIntake(rec)     # the default: first_seen
+    handler = _handler(intake, topic)
+    handler(make(S))
+    handler(make(S + 10_000_000))
+    assert intake.counters[topic].rejected == {}
+    assert _reached(rec, topic) in (None, 2)
+    # The contract's default name is now a change: refused, with the parameter to change it.
+    default = {SLAVE_IMU: imu, MASTER_IMU: lambda ns: imu(ns, frame="master_body"),
+               MASTER_ODOMETRY: odom, MASTER_FIX: fix}[topic]
+    handler(default(S + 20_000_000))
+    counters = intake.counters[topic]
+    assert counters.rejected == {"bad frame": 1}
+    text = counters.last_rejection
+    assert field in text and "changed" in text and "frame_id_check:=strict" in text
+    assert f"{name}:=''" in text
+    assert _reached(rec, topic) in (None, 2)
+
+
+def test_first_seen_pairs_a_foreign_master_and_reset_forgets_its_frames():
+    rec = RecordingAligner()
+    intake = MessageIntake(rec)
+    for k in range(3):
+        intake.on_master_odometry(odom(S + k * 20_000_000, frame="map", child="base_link"))
+        intake.on_master_fix(fix(S + k * 20_000_000, frame="gps"))
+    assert len(rec.master) == 3 and intake.counters[MASTER_ODOMETRY].rejected == {}
+    intake.reset()
+    intake.on_master_odometry(odom(S + 100_000_000))
+    intake.on_master_fix(fix(S + 100_000_000))
+    assert len(rec.master) == 4 and intake.counters[MASTER_FIX].rejected == {}
+
+
+def test_strict_with_an_empty_expected_frame_accepts_any():
+    rec = RecordingAligner()
+    intake = MessageIntake(rec, {"frame_id_check": "strict", "slave_frame": ""})
+    intake.on_slave_imu(imu(S, frame="imu_link"))
+    intake.on_slave_imu(imu(S + 5_000_000, frame="other"))
+    assert len(rec.slave) == 2
+
+
+def test_frame_id_check_refuses_an_unknown_mode():
+    with pytest.raises(ValueError, match="frame_id_check"):
+        MessageIntake(RecordingAligner(), {"frame_id_check": "learn"})
 
 
 def test_time_order_is_the_aligners_and_its_refusals_are_counted_per_topic():

@@ -4,8 +4,11 @@ command: checks, frame ids, NED/FRD conversion, odometry/fix pairing, in per-top
 Messages are read by attribute only (rclpy or rosbags messages).  Per message:
 
 1. the convert.py check of its type (a reason ``"<category>: <detail>"`` refuses it);
-2. its frame ids against the node's parameters (``bad frame``; an empty expected name accepts
-   any frame);
+2. its frame ids (``bad frame``), by ``frame_id_check``: ``first_seen`` (the default) learns
+   each topic's ids from its first message that passes step 1 and refuses a later change;
+   ``strict`` requires the names of ``world_frame`` / ``master_frame`` / ``slave_frame`` (an
+   empty name accepts any).  Either way the outputs are written in the configured names.  The
+   refusal names the parameter that changes it;
 3. conversion (FRD -> FLU, NED -> ENU when the flags say the driver uses them) and hand-over:
    ``slave/imu`` and ``master/imu`` at once; ``master/odometry`` and ``master/fix`` are paired
    by exact stamp (either may come first) into one master sample.  Each pairing buffer holds
@@ -44,30 +47,39 @@ INPUT_TOPICS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX, MASTER_IMU)
 PAIR_BUFFER = 100
 
 #: The graph's frame names, declared by every node (the bridges publish in them, the alignment
-#: node expects them on its inputs and writes its outputs in them).
+#: node writes its outputs in them and, with ``frame_id_check`` strict, expects them on its
+#: inputs).
 FRAME_PARAMETERS: tuple[Param, ...] = (
-    Param("world_frame", "enu", "str", "local ENU world frame: expected header.frame_id of "
-          "master/odometry and frame of slave/odometry; empty accepts any input frame"),
-    Param("master_frame", "master_body", "str", "master body frame: expected child_frame_id "
-          "of master/odometry and frame_id of master/fix and master/imu; empty accepts any"),
-    Param("slave_frame", "slave_imu", "str", "slave IMU body frame: expected frame_id of "
-          "slave/imu and frame of the bias estimates, slave/odometry child and slave/fix; "
-          "empty accepts any input frame"),
+    Param("world_frame", "enu", "str", "local ENU world frame: frame of slave/odometry; with "
+          "frame_id_check strict, the expected header.frame_id of master/odometry (empty "
+          "accepts any)"),
+    Param("master_frame", "master_body", "str", "master body frame: with frame_id_check "
+          "strict, the expected child_frame_id of master/odometry and frame_id of master/fix "
+          "and master/imu (empty accepts any)"),
+    Param("slave_frame", "slave_imu", "str", "slave IMU body frame: frame of the bias "
+          "estimates, slave/odometry child and slave/fix; with frame_id_check strict, the "
+          "expected frame_id of slave/imu (empty accepts any)"),
 )
 
 #: Node-only parameters of the intake (the alignment node and align-bag declare them).
 INTAKE_PARAMETERS: tuple[Param, ...] = (
     *FRAME_PARAMETERS,
+    Param("frame_id_check", "first_seen", "str", "input frame ids: 'first_seen' accepts the "
+          "ids each input topic first carries and refuses a later change (until "
+          "alignment/reset); 'strict' requires world_frame / master_frame / slave_frame",
+          choices=("first_seen", "strict")),
     Param("master_ned", False, "bool", "master/odometry is NED world and FRD body, master/imu "
           "FRD (converted to ENU / FLU on intake)"),
     Param("slave_frd", False, "bool", "slave/imu is in FRD axes (converted to FLU on intake)"),
 )
 
 
-def _frame_reason(topic: str, field: str, got: str, expected: str) -> str:
-    if not expected or got == expected:
-        return ""
-    return f"bad frame: {topic} {field} '{got}', expected '{expected}'"
+#: (topic, message field) -> the frame parameter that names it.
+FRAME_FIELDS = {(SLAVE_IMU, "frame_id"): "slave_frame",
+                (MASTER_ODOMETRY, "frame_id"): "world_frame",
+                (MASTER_ODOMETRY, "child_frame_id"): "master_frame",
+                (MASTER_FIX, "frame_id"): "master_frame",
+                (MASTER_IMU, "frame_id"): "master_frame"}
 
 
 class MessageIntake:
@@ -90,6 +102,8 @@ class MessageIntake:
         self.unmatched = {MASTER_ODOMETRY: 0, MASTER_FIX: 0}
         self.origin: tuple[float, float, float] | None = None
         self._last_ns = {topic: -1 for topic in INPUT_TOPICS}
+        #: (topic, field) -> the frame id learnt from the topic's first checked message.
+        self._seen_frames: dict[tuple[str, str], str] = {}
         self._waiting: dict[str, OrderedDict[int, Any]] = {MASTER_ODOMETRY: OrderedDict(),
                                                           MASTER_FIX: OrderedDict()}
 
@@ -98,7 +112,7 @@ class MessageIntake:
         """One sensor_msgs/Imu of the slave."""
         p = self.params
         reason = (C.check_imu(msg)
-                  or _frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id, p["slave_frame"]))
+                  or self._frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id))
         if reason:
             self.counters[SLAVE_IMU].reject(reason)
             return []
@@ -109,27 +123,22 @@ class MessageIntake:
 
     def on_master_odometry(self, msg) -> list[AlignmentOutput]:
         """One nav_msgs/Odometry of the master (paired with its NavSatFix)."""
-        p = self.params
         reason = (C.check_odometry(msg)
-                  or _frame_reason(MASTER_ODOMETRY, "frame_id", msg.header.frame_id,
-                                   p["world_frame"])
-                  or _frame_reason(MASTER_ODOMETRY, "child_frame_id", msg.child_frame_id,
-                                   p["master_frame"]))
+                  or self._frame_reason(MASTER_ODOMETRY, "frame_id", msg.header.frame_id)
+                  or self._frame_reason(MASTER_ODOMETRY, "child_frame_id", msg.child_frame_id))
         return self._pair(MASTER_ODOMETRY, msg, reason)
 
     def on_master_fix(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/NavSatFix of the master (paired with its Odometry)."""
         reason = (C.check_nav_sat_fix(msg)
-                  or _frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id,
-                                   self.params["master_frame"]))
+                  or self._frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id))
         return self._pair(MASTER_FIX, msg, reason)
 
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/Imu of the master (body rate for the lever-arm term)."""
         p = self.params
         reason = (C.check_imu(msg)
-                  or _frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id,
-                                   p["master_frame"]))
+                  or self._frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id))
         if reason:
             self.counters[MASTER_IMU].reject(reason)
             return []
@@ -143,7 +152,9 @@ class MessageIntake:
         return self.aligner.flush()
 
     def reset(self) -> None:
-        """Restart the alignment (counters and pairing buffers are kept)."""
+        """Restart the alignment (counters and pairing buffers are kept; the frame ids learnt
+        by ``first_seen`` are forgotten)."""
+        self._seen_frames.clear()
         self.aligner.reset()
 
     def last_stamp_ns(self, topic: str) -> int:
@@ -163,6 +174,22 @@ class MessageIntake:
         return out
 
     # ------------------------------------------------------------------ internals
+    def _frame_reason(self, topic: str, field: str, got: str) -> str:
+        """'' when frame id ``got`` of ``topic``'s ``field`` passes ``frame_id_check`` (a first
+        one is learnt in ``first_seen``), else the ``bad frame`` reason naming the parameter."""
+        name = FRAME_FIELDS[(topic, field)]
+        if self.params["frame_id_check"] == "strict":
+            expected = self.params[name]
+            if not expected or got == expected:
+                return ""
+            return (f"bad frame: {topic} {field} '{got}', expected '{expected}' (parameter "
+                    f"{name}, or frame_id_check:=first_seen to accept the input's ids)")
+        first = self._seen_frames.setdefault((topic, field), got)
+        if got == first:
+            return ""
+        return (f"bad frame: {topic} {field} '{got}' changed from '{first}' first seen "
+                f"(parameter frame_id_check:=strict with {name}:='' accepts any)")
+
     def _arrived(self, topic: str, ns: int) -> bool:
         """Record a checked message's stamp; True when it is not later than the topic's
         previous one."""
