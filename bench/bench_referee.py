@@ -1,0 +1,183 @@
+"""The aligner judged by the independent referee (../shared/referee): per scenario and seed,
+the 10-minute free-inertial horizontal position error after align end divided by the oracle's
+floor on the same flight (``floor`` nominal, ``floor_ideal`` disturbed), the gyro drift error
+and the attitude errors at align end, per filter:
+
+    python bench/bench_referee.py [--scenarios nominal disturbed] [--seeds 1 2 ... 10]
+        [--filters kf hinf achinf] [--cache results/referee] [--out results/referee_bench]
+        [--jobs 2] [-p name:=value ...] [--tag NAME]
+
+Flights are made by gen.py with its default flags into ``--cache/<scenario>-s<seed>`` (about
+13 s and 23 MB each; reused when present) and the oracle's JSON is kept beside them.  Each
+flight is aligned by ``transfer-alignment align-bag`` with the defaults plus what the
+installation requires (the lever arm, the mounting when the flight has one) and the protocol
+(``align_duration_s`` = the flight's align end, then free inertial), plus the ``-p``
+overrides.  Prints one row per flight and filter and the medians; writes ``<tag>.txt``,
+``.csv``, ``.json`` and ``.png`` under ``--out``.
+"""
+from __future__ import annotations
+
+import argparse
+import csv
+import json
+import shutil
+import statistics
+import sys
+import tempfile
+from concurrent.futures import ProcessPoolExecutor, as_completed
+from pathlib import Path
+
+from tqdm import tqdm
+
+from transfer_alignment.cli import _parse_overrides
+from transfer_alignment.eval import referee as R
+
+COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "gyro_err_dph",
+           "roll_arcmin", "pitch_arcmin", "heading_arcmin")
+
+
+def prepare(cache: str, scenario: str, seed: int) -> str:
+    """Generate the flight (unless cached) and its oracle run; the flight folder."""
+    flight = R.generate(Path(cache) / R.flight_name(scenario, seed), scenario, seed)
+    R.oracle(flight)
+    return str(flight)
+
+
+def run_one(flight: str, filter_name: str, overrides: dict, work: str) -> dict:
+    """Align ``flight`` with ``filter_name`` and score it; the summary row."""
+    truth = R.truth(Path(flight))
+    params = {**R.installation_params(truth),
+              "align_duration_s": float(truth["config"]["align_s"]),
+              "filter": filter_name, **overrides}
+    out = Path(work) / f"{Path(flight).name}-{filter_name}"
+    try:
+        R.align(Path(flight), out, params)
+        scored = R.score(Path(flight), out)
+    finally:
+        shutil.rmtree(out, ignore_errors=True)
+    row = R.summary(scored, R.oracle(Path(flight)))
+    row.update(scenario=truth["config"]["scenario"], seed=int(truth["config"]["seed"]),
+               filter=filter_name)
+    return row
+
+
+def table(rows: list[dict], scenarios, filters) -> str:
+    """The per-flight rows and the medians per scenario and filter, as text."""
+    head = (f"{'scenario':<10} {'seed':>4} {'filter':<7} {'ratio':>7} {'10-min m':>9} "
+            f"{'floor m':>8} {'gyro dph':>9} {'roll_am':>8} {'pitch_am':>8} {'head_am':>8}")
+    lines = [head, "-" * len(head)]
+    for r in rows:
+        lines.append(f"{r['scenario']:<10} {r['seed']:>4} {r['filter']:<7} {r['ratio']:>7.2f} "
+                     f"{r['final_pos_m']:>9.1f} {r['floor_m']:>8.1f} {r['gyro_err_dph']:>9.3f} "
+                     f"{r['roll_arcmin']:>8.3f} {r['pitch_arcmin']:>8.3f} "
+                     f"{r['heading_arcmin']:>8.3f}")
+    lines += ["", "median over seeds (|x| for the errors)",
+              f"{'scenario':<10} {'filter':<7} {'n':>3} {'ratio':>7} {'gyro dph':>9} "
+              f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7}"]
+    for sc in scenarios:
+        for f in filters:
+            sel = [r for r in rows if r["scenario"] == sc and r["filter"] == f]
+            if not sel:
+                continue
+
+            def med(key, rows=sel):
+                return statistics.median(abs(r[key]) for r in rows)
+
+            lines.append(f"{sc:<10} {f:<7} {len(sel):>3} {med('ratio'):>7.2f} "
+                         f"{med('gyro_err_dph'):>9.3f} {med('roll_arcmin'):>7.3f} "
+                         f"{med('pitch_arcmin'):>7.3f} {med('heading_arcmin'):>7.3f}")
+    return "\n".join(lines)
+
+
+def plot(rows: list[dict], scenarios, filters, path: Path, title: str) -> None:
+    """Ratio to the floor per seed (dots) and median (bar) per scenario and filter."""
+    import matplotlib
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(scenarios), figsize=(5 * len(scenarios), 4), squeeze=False)
+    for ax, sc in zip(axes[0], scenarios):
+        for i, f in enumerate(filters):
+            vals = [r["ratio"] for r in rows if r["scenario"] == sc and r["filter"] == f]
+            if not vals:
+                continue
+            ax.scatter([i] * len(vals), vals, alpha=0.6)
+            ax.hlines(statistics.median(vals), i - 0.3, i + 0.3, color="k")
+            ax.annotate(f"{statistics.median(vals):.2f}", (i + 0.32, statistics.median(vals)),
+                        va="center")
+        ax.axhline(1.0, color="grey", lw=0.8, ls="--")
+        ax.set_xticks(range(len(filters)), filters)
+        ax.set_yscale("log")
+        ax.set_title(f"{sc}: 10-min error / oracle floor")
+        ax.set_ylabel("ratio")
+    fig.suptitle(title, fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__,
+                                 formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenarios", nargs="+", default=list(R.SCENARIOS))
+    ap.add_argument("--seeds", nargs="+", type=int, default=list(range(1, 11)))
+    ap.add_argument("--filters", nargs="+", default=list(R.FILTERS), choices=R.FILTERS)
+    ap.add_argument("--cache", default="results/referee", help="flight cache folder")
+    ap.add_argument("--out", default="results/referee_bench", help="results folder")
+    ap.add_argument("--jobs", type=int, default=2, help="parallel processes")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="extra align-bag parameter override (repeatable)")
+    ap.add_argument("--tag", default=None, help="results file name (default from the options)")
+    a = ap.parse_args(argv)
+    if R.referee_dir() is None:
+        print(f"the referee is absent (expected at {R.REFEREE_DIR}; set REFEREE_DIR)",
+              file=sys.stderr)
+        return 2
+    overrides = _parse_overrides(a.param)
+    tag = a.tag or "defaults" + "".join(f"_{k}-{v}" for k, v in overrides.items())
+    tag = "".join(c if c.isalnum() or c in "-_." else "_" for c in tag)
+    flights_args = [(sc, s) for sc in a.scenarios for s in a.seeds]
+    rows: list[dict] = []
+    failures: list[str] = []
+    with ProcessPoolExecutor(a.jobs) as ex, tempfile.TemporaryDirectory() as work:
+        futs = {ex.submit(prepare, a.cache, sc, s): (sc, s) for sc, s in flights_args}
+        flights = []
+        for fut in tqdm(as_completed(futs), total=len(futs), desc="flights + oracle"):
+            try:
+                flights.append(fut.result())
+            except R.RefereeError as err:
+                failures.append(f"{futs[fut]}: {err}")
+        # The default filter first, so that an interrupted run has its figures.
+        order = sorted(a.filters, key=lambda f: f != "achinf")
+        futs = {ex.submit(run_one, fl, f, overrides, work): (Path(fl).name, f)
+                for f in order for fl in sorted(flights)}
+        for fut in tqdm(as_completed(futs), total=len(futs), desc="align + score"):
+            try:
+                rows.append(fut.result())
+            except R.RefereeError as err:
+                failures.append(f"{futs[fut]}: {err}")
+    rows.sort(key=lambda r: (a.scenarios.index(r["scenario"]), r["seed"],
+                             a.filters.index(r["filter"])))
+    title = (f"align-bag defaults + lever arm/mounting + align_duration_s"
+             + (f"; overrides {overrides}" if overrides else ""))
+    text = f"{title}\n\n{table(rows, a.scenarios, a.filters)}"
+    if failures:
+        text += "\n\nFAILED:\n" + "\n".join(failures)
+    print(text)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / f"{tag}.txt").write_text(text + "\n")
+    with open(out / f"{tag}.csv", "w", newline="") as fh:
+        w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
+        w.writeheader()
+        w.writerows(rows)
+    (out / f"{tag}.json").write_text(json.dumps(dict(overrides=overrides, rows=rows,
+                                                     failures=failures), indent=1))
+    if rows:
+        plot(rows, a.scenarios, a.filters, out / f"{tag}.png", title)
+    print(f"wrote {out / tag}.{{txt,csv,json,png}}")
+    return 1 if failures else 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
