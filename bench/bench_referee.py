@@ -32,8 +32,8 @@ from tqdm import tqdm
 from transfer_alignment.cli import _parse_overrides
 from transfer_alignment.eval import referee as R
 
-COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "gyro_err_dph",
-           "roll_arcmin", "pitch_arcmin", "heading_arcmin")
+COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "floor_aided_m",
+           "gyro_err_dph", "roll_arcmin", "pitch_arcmin", "heading_arcmin")
 
 
 def prepare(cache: str, scenario: str, seed: int) -> str:

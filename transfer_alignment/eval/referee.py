@@ -112,11 +112,12 @@ def oracle(flight: Path) -> dict:
     return out
 
 
-def floor_m(oracle_out: Mapping[str, Any]) -> tuple[str, float]:
-    """(run name, final free-inertial horizontal position error, m) of the floor to divide by:
-    ``floor`` for nominal, ``floor_ideal`` otherwise."""
+def floor_m(oracle_out: Mapping[str, Any], mode: str = "free") -> tuple[str, float]:
+    """(run name, final horizontal position error, m) of the floor to divide by: ``floor`` for
+    nominal, ``floor_ideal`` otherwise; ``mode`` ``free`` or ``vertical_aided`` (the oracle's
+    up velocity and height reset to truth)."""
     run = "floor" if oracle_out["scenario"] == "nominal" else "floor_ideal"
-    return run, float(oracle_out[run]["free"]["final"]["pos_error_m"]["total"])
+    return run, float(oracle_out[run][mode]["final"]["pos_error_m"]["total"])
 
 
 def installation_params(flight_truth: Mapping[str, Any]) -> dict[str, Any]:
@@ -165,15 +166,18 @@ def score(flight: Path, output_bag: Path) -> dict:
 
 def summary(score_out: Mapping[str, Any], oracle_out: Mapping[str, Any]) -> dict[str, float]:
     """The figures of one aligned flight: ``final_pos_m`` (10-min free-inertial horizontal
-    error, m), ``floor_m``, ``ratio`` (their quotient), ``gyro_err_dph`` (norm of the gyro drift
-    error at align end, deg/h; against the effective drift when the scorer gives it) and the
-    attitude errors at align end ``roll/pitch/heading_arcmin`` and ``phi_{E,N,U}_arcmin``."""
+    error, m), ``floor_m`` (free), ``ratio`` (their quotient), ``floor_aided_m`` (the floor
+    with the vertical channel aided, as the aligner holds the height while free inertial),
+    ``gyro_err_dph`` (norm of the gyro drift error at align end, deg/h; against the effective
+    drift when the scorer gives it) and the attitude errors at align end
+    ``roll/pitch/heading_arcmin`` and ``phi_{E,N,U}_arcmin``."""
     a = score_out["align_end"]
     _, floor = floor_m(oracle_out)
     final = float(score_out["final"]["pos_error_m"]["total"])
     gyro = a.get("gyro_bias_error_vs_effective_dph", a["gyro_bias_error_dph"])
     att = a["attitude_error_arcmin"]
     out = dict(final_pos_m=final, floor_m=floor, ratio=final / floor if floor > 0 else math.inf,
+               floor_aided_m=floor_m(oracle_out, "vertical_aided")[1],
                gyro_err_dph=float(np.linalg.norm([gyro[k] for k in "xyz"])))
     out.update({f"{k}_arcmin": float(att[k]) for k in ("roll", "pitch", "heading", "phi_E",
                                                        "phi_N", "phi_U")})
