@@ -136,6 +136,10 @@ def main(argv=None) -> int:
     overrides = _parse_overrides(a.param)
     tag = a.tag or "defaults" + "".join(f"_{k}-{v}" for k, v in overrides.items())
     tag = "".join(c if c.isalnum() or c in "-_." else "_" for c in tag)
+    out = Path(a.out)
+    out.mkdir(parents=True, exist_ok=True)
+    partial = out / f"{tag}.partial.jsonl"     # the rows so far, for an interrupted run
+    partial.write_text("")
     flights_args = [(sc, s) for sc in a.scenarios for s in a.seeds]
     rows: list[dict] = []
     failures: list[str] = []
@@ -156,6 +160,9 @@ def main(argv=None) -> int:
                 rows.append(fut.result())
             except R.RefereeError as err:
                 failures.append(f"{futs[fut]}: {err}")
+                continue
+            with open(partial, "a") as fh:
+                fh.write(json.dumps(rows[-1]) + "\n")
     rows.sort(key=lambda r: (a.scenarios.index(r["scenario"]), r["seed"],
                              a.filters.index(r["filter"])))
     title = (f"align-bag defaults + lever arm/mounting + align_duration_s"
@@ -164,8 +171,7 @@ def main(argv=None) -> int:
     if failures:
         text += "\n\nFAILED:\n" + "\n".join(failures)
     print(text)
-    out = Path(a.out)
-    out.mkdir(parents=True, exist_ok=True)
+    partial.unlink()
     (out / f"{tag}.txt").write_text(text + "\n")
     with open(out / f"{tag}.csv", "w", newline="") as fh:
         w = csv.DictWriter(fh, fieldnames=COLUMNS, extrasaction="ignore")
