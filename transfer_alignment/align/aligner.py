@@ -89,7 +89,7 @@ from typing import Iterable
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from transfer_alignment.filters import make_filter
+from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
@@ -724,7 +724,8 @@ class Aligner:
             return {"xi": p["xi"], "hinf_weighting": weighting}
         return {"zeta": p["zeta"], "sigma": p["sigma"], "xi_min": p["xi_min"],
                 "xi_max": p["xi_max"], "compensation_exponent": p["compensation_exponent"],
-                "order": p["adapt_order"], "hinf_weighting": weighting}
+                "order": p["adapt_order"], "hinf_weighting": weighting,
+                **adaptation_kwargs(p)}
 
     def _hinf_weights(self) -> np.ndarray:
         """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``).

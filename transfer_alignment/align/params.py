@@ -106,8 +106,9 @@ PARAMETERS: tuple[Param, ...] = (
           "closer to Kalman)", 0.0, 1e12, live=True, open_low=True),
     Param("sigma", 1.0, "float", "gain coefficient sigma of the compensation, Eq. 47", 0.0, 1e6,
           live=True, open_low=True),
-    Param("xi_min", 0.5, "float", "lower bound of the adaptive xi", 0.0, 1e12, live=True,
-          open_low=True),
+    Param("xi_min", 1e-6, "float", "lower bound of the adaptive xi (in the units L gives; "
+          "a bound above sqrt(lambda_max) of Eq. 51 holds xi where the H-infinity term is "
+          "negligible)", 0.0, 1e12, live=True, open_low=True),
     Param("xi_max", 1e3, "float", "upper bound of the adaptive xi", 0.0, 1e12, live=True,
           open_low=True),
     Param("compensation_exponent", 2.0, "float", "p in C_P = xi^-p P_z of Eq. 48 (the OCR lost "
@@ -115,6 +116,22 @@ PARAMETERS: tuple[Param, ...] = (
     Param("adapt_order", "adapt_first", "str", "adapt xi (Eqs. 51-52) before the positivity "
           "check of Eq. 43 (then the check fails only when a bound clips xi) or check with the "
           "previous xi first", choices=("adapt_first", "check_first")),
+    Param("innovation_weight", "innovation", "str", "W of Eq. 52's Delta^T W Delta: "
+          "innovation (S^-1, the normalised innovation square, chi^2 with m degrees of "
+          "freedom when the filter is consistent), whitened (R^-1) or identity (the literal "
+          "Delta^T Delta, SI units)", choices=("innovation", "whitened", "identity")),
+    Param("noise_adaptation", "sage_husa", "str", "adaptive filter only: sage_husa estimates "
+          "the diagonal of R from the innovations (fading memory, gated, floor at the nominal "
+          "R); none uses the nominal R (the paper)", choices=("sage_husa", "none")),
+    Param("noise_memory_s", 10.0, "float", "fading memory of the noise estimate, s",
+          0.0, 1e6, open_low=True),
+    Param("noise_gate", 5.0, "float", "innovations beyond this many standard deviations "
+          "count as this many in the noise estimate (outlier gate)", 0.0, 1e3, open_low=True),
+    Param("noise_ceiling", 1e4, "float", "largest noise variance estimate as a multiple of "
+          "the nominal one", 1.0, 1e12),
+    Param("noise_colour", True, "bool", "inflate the noise estimate by the innovations' "
+          "lag-one correlation rho to the white-equivalent variance, (1 + rho) / (1 - rho), "
+          "rho <= 0.9"),
     Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity on the SI "
           "states (the paper's L = I), engineering (L = I on m, m/s, arcmin, mg, deg/h) or "
           "initial_std (states normalised by their initial standard deviations)",

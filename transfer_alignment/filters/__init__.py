@@ -15,6 +15,18 @@ FILTERS: dict[str, type[Filter]] = {"kf": KalmanFilter, "hinf": HInfFilter,
                                     "achinf": AdaptiveHInfFilter}
 
 
+def adaptation_kwargs(params: dict) -> dict:
+    """The keyword arguments of :class:`AdaptiveHInfFilter` beyond the paper's constants, from
+    the aligner's parameters (``innovation_weight``, ``noise_*``; the noise memory from seconds
+    to updates at ``update_rate_hz``)."""
+    weight = params["innovation_weight"]
+    return {"innovation_weight": None if weight == "whitened" else weight,
+            "noise_adaptation": params["noise_adaptation"],
+            "noise_memory": params["noise_memory_s"] * params["update_rate_hz"],
+            "noise_gate": params["noise_gate"], "noise_ceiling": params["noise_ceiling"],
+            "noise_colour": params["noise_colour"]}
+
+
 def make_filter(name: str, x0, P0, **params) -> Filter:
     """The filter called ``name`` ('kf', 'hinf' or 'achinf') started at (``x0``, ``P0``) with the
     keyword ``params`` of its class; ValueError naming the parameter for an unknown name or a
@@ -30,5 +42,5 @@ def make_filter(name: str, x0, P0, **params) -> Filter:
     return cls(x0, P0, **params)
 
 
-__all__ = ["AdaptiveHInfFilter", "COUNT_KEYS", "FILTERS", "Filter", "HInfFilter",
+__all__ = ["AdaptiveHInfFilter", "adaptation_kwargs", "COUNT_KEYS", "FILTERS", "Filter", "HInfFilter",
            "KalmanFilter", "StepDiagnostics", "make_filter"]

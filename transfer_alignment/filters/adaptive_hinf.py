@@ -3,12 +3,23 @@
 Each update, with prior (x, P), measurement z = H x + v, cov(v) = R and L = diag(l_weights)
 (see :mod:`.hinf` for L and the H-infinity recursion):
 
+0. Noise adaptation (``noise_adaptation='sage_husa'``, an extension beyond the paper): R is
+   replaced by the bounded Sage-Husa estimate R_hat >= R of :mod:`.noise_adaptation` from the
+   prior innovation, and R_hat is the R of every step below.  'none' (the class default) is the
+   paper.
 1. Innovation Delta = z - H x (Eq. 49) and adaptation coefficient
    phi = zeta / (N Delta^T W Delta) (Eq. 52), N = n the state dimension.
-   [interpretation] the OCR shows zeta over a term with N and Delta^T Delta; W (default R^-1)
-   whitens mixed measurement units and equals the paper's I for normalised measurements.
-   Delta^T W Delta = 0 gives phi = inf (xi at its upper bound).  For a consistent filter
-   Delta^T R^-1 Delta is about m or more, so phi is of the order zeta / (N m).
+   [interpretation] the OCR shows zeta over a term with N and Delta^T Delta.  W
+   (``innovation_weight``): None for R^-1, which whitens mixed measurement units and equals
+   the paper's I for normalised measurements; 'identity' for the literal Delta^T Delta (in the
+   measurement's units: SI in the aligner); 'innovation' for S^-1, S = H P H^T + R the
+   innovation covariance, so that Delta^T W Delta is the normalised innovation square, chi^2
+   with m degrees of freedom (mean m) when the filter is consistent and larger when the
+   innovations outgrow what the filter expects.  Only this last reading compares the
+   innovation with what it should be: with R^-1 the prior's share H P H^T (large early in the
+   alignment) counts as disturbance, with I the units decide.  Delta^T W Delta = 0 gives
+   phi = inf (xi at its upper bound).  For a consistent filter phi is of the order
+   zeta / (N m).
 2. Robustness factor xi = (1 + phi) sqrt(lambda_max(L^T L (P^-1 + H^T R^-1 H)^-1)) (Eq. 51),
    computed as lambda_max(L Y L^T) with Y the Kalman posterior of P (same spectrum), then
    clipped to [xi_min, xi_max].  Since phi > 0, (51) satisfies (50) and so (43) (Theorem 2);
@@ -38,6 +49,11 @@ Fallbacks (never a silently non-positive-definite P), counted in ``counts['fallb
 
 The paper writes H^T H and I for the measurement weighting (whitened noise); here R is general
 and H^T R^-1 H is used throughout.
+
+Scale of xi.  Eq. 51 is homogeneous in L: scaling L by c scales xi by c and leaves xi^-2 L^T L,
+and so every estimate, unchanged.  The bounds xi_min and xi_max are not: a xi_min above
+sqrt(lambda_max(L Y L^T)) (e.g. 0.5 beside velocity standard deviations of 0.05 m/s with L = I
+on SI states) holds xi where the H-infinity term is negligible, whatever the innovation.
 """
 from __future__ import annotations
 
@@ -49,10 +65,15 @@ from scipy.linalg import lapack
 from .base import Filter, StepDiagnostics, cholesky_lower, require_positive, tri_inv_lower
 from .hinf import XI_PAPER, hinf_posterior, resolve_l_weights, weighted
 from .kalman import kalman_step
+from .noise_adaptation import SageHusaR
 
 _syevd = lapack.dsyevd
 #: Values of ``order``.
 ORDERS = ("adapt_first", "check_first")
+#: Names accepted by ``innovation_weight`` besides None (R^-1) and a matrix.
+INNOVATION_WEIGHTS = ("identity", "innovation")
+#: Values of ``noise_adaptation``.
+NOISE_ADAPTATIONS = ("none", "sage_husa")
 
 
 class AdaptiveHInfFilter(Filter):
@@ -60,9 +81,12 @@ class AdaptiveHInfFilter(Filter):
 
     ``zeta`` > 0: Eq. 52 constant; ``sigma`` > 0: gain of Eq. 47; ``xi_min`` <= ``xi_max``:
     bounds of xi (xi_max may be inf); ``xi0``: xi before the first update (default 1.89
-    clipped to the bounds); ``innovation_weight``: W of Eq. 52, None for R^-1, 'identity', or
-    an (m, m) positive definite array; ``compensation_exponent`` p >= 0 of Eq. 48; ``order``:
-    'adapt_first' or 'check_first'; ``hinf_weighting``: L, see :mod:`.hinf`.
+    clipped to the bounds); ``innovation_weight``: W of Eq. 52, None for R^-1, 'identity',
+    'innovation' (S^-1) or an (m, m) positive definite array; ``compensation_exponent`` p >= 0
+    of Eq. 48; ``order``: 'adapt_first' or 'check_first'; ``hinf_weighting``: L, see
+    :mod:`.hinf`; ``noise_adaptation``: 'none' or 'sage_husa', with ``noise_memory`` (updates),
+    ``noise_gate``, ``noise_ceiling`` and ``noise_colour`` of
+    :class:`.noise_adaptation.SageHusaR`.  Attribute ``R`` is the R of the last update.
     """
 
     name = "achinf"
@@ -70,7 +94,9 @@ class AdaptiveHInfFilter(Filter):
     def __init__(self, x0, P0, zeta: float = 50.0, sigma: float = 1.0, xi_min: float = 0.5,
                  xi_max: float = 1e3, xi0: float | None = None, innovation_weight=None,
                  compensation_exponent: float = 2.0, order: str = "adapt_first",
-                 hinf_weighting="identity"):
+                 hinf_weighting="identity", noise_adaptation: str = "none",
+                 noise_memory: float = 100.0, noise_gate: float = 5.0,
+                 noise_ceiling: float = 1e4, noise_colour: bool = False):
         self.zeta = require_positive("zeta", zeta)
         self.sigma = require_positive("sigma", sigma)
         self.xi_min = require_positive("xi_min", xi_min)
@@ -92,13 +118,21 @@ class AdaptiveHInfFilter(Filter):
         self.order = order
         self.innovation_weight = _check_innovation_weight(innovation_weight)
         self._weighting = hinf_weighting
+        if noise_adaptation not in NOISE_ADAPTATIONS:
+            raise ValueError(f"noise_adaptation must be one of {', '.join(NOISE_ADAPTATIONS)}, "
+                             f"got {noise_adaptation!r}")
+        self.noise_adaptation = noise_adaptation
+        self._noise = SageHusaR(noise_memory, noise_gate, noise_ceiling, noise_colour)
         super().__init__(x0, P0)
 
     def reset(self, x0, P0) -> None:
-        """Restart from (``x0``, ``P0``) with xi = xi0; L is re-derived for 'initial_std'."""
+        """Restart from (``x0``, ``P0``) with xi = xi0 and the noise estimate forgotten; L is
+        re-derived for 'initial_std'."""
         super().reset(x0, P0)
         self.l_weights = resolve_l_weights(self._weighting, self.P)
         self.xi = self.xi0
+        self._noise.reset()
+        self.R = None
 
     def update(self, z, H, R) -> StepDiagnostics:
         """Steps 1-5 of the module docstring; P becomes the H-infinity posterior for
@@ -107,10 +141,14 @@ class AdaptiveHInfFilter(Filter):
         cR = cholesky_lower(R)
         if cR is None:
             raise np.linalg.LinAlgError("R is not positive definite")
+        if self.noise_adaptation == "sage_husa":
+            R = self._noise.adapt(z - H @ x, H @ P @ H.T, R)
+            cR = cholesky_lower(R)
         iR = tri_inv_lower(cR)                          # R^-1 = iR^T iR
+        self.R = R
         adapt_first = self.order == "adapt_first"
         s = kalman_step(x, P, z, H, R, self._eye)
-        phi = self._phi(s.innovation, iR)
+        phi = self._phi(s.innovation, iR, s.nis)
         if adapt_first:
             xi, bound = self._adapt_xi(phi, s.Y)
             xi_check = xi
@@ -139,15 +177,15 @@ class AdaptiveHInfFilter(Filter):
         return self._diagnostics(xi, phi, s.innovation, s.nis, failed, compensated, fallback,
                                  bound, P_used)
 
-    def _phi(self, innovation: np.ndarray, iR: np.ndarray) -> float:
-        """Eq. 52: zeta / (N Delta^T W Delta), ``iR`` the inverse Cholesky factor of R; inf
-        when Delta^T W Delta = 0."""
+    def _phi(self, innovation: np.ndarray, iR: np.ndarray, nis: float) -> float:
+        """Eq. 52: zeta / (N Delta^T W Delta), ``iR`` the inverse Cholesky factor of R,
+        ``nis`` = Delta^T S^-1 Delta; inf when Delta^T W Delta = 0."""
         W = self.innovation_weight
         if W is None:
             u = iR @ innovation
             q = float(u @ u)
         elif isinstance(W, str):
-            q = float(innovation @ innovation)
+            q = nis if W == "innovation" else float(innovation @ innovation)
         else:
             q = float(innovation @ W @ innovation)
         return self.zeta / (self.n * q) if q > 0.0 else math.inf
@@ -189,12 +227,13 @@ class AdaptiveHInfFilter(Filter):
 
 
 def _check_innovation_weight(W):
-    """None, 'identity', or a square symmetric positive definite matrix (as float array)."""
-    if W is None or (isinstance(W, str) and W == "identity"):
+    """None, 'identity', 'innovation', or a square symmetric positive definite matrix (as float
+    array)."""
+    if W is None or (isinstance(W, str) and W in INNOVATION_WEIGHTS):
         return W
     if isinstance(W, str):
-        raise ValueError(f"innovation_weight must be None (R^-1), 'identity' or a matrix, "
-                         f"got {W!r}")
+        raise ValueError(f"innovation_weight must be None (R^-1), "
+                         f"{', '.join(map(repr, INNOVATION_WEIGHTS))} or a matrix, got {W!r}")
     A = np.array(W, dtype=float)
     if A.ndim != 2 or A.shape[0] != A.shape[1] or not np.allclose(A, A.T) \
             or cholesky_lower(A) is None:
