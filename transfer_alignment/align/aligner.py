@@ -734,13 +734,16 @@ class Aligner:
         and 'initial_std' weight velocity, attitude and biases (by 1 in m/s, arcmin, mg, deg/h,
         or by 1/initial std) and give the position errors weight 0: velocity plus attitude
         matching does not observe position, whose P grows without bound and would otherwise
-        own lambda_max in Eq. 51 and break condition (33) for any fixed xi."""
+        own lambda_max in Eq. 51 and break condition (33) for any fixed xi. 'sensor_std'
+        weights only the sensor and installation states (gyro drift, accelerometer bias and
+        the model's extra states) by 1/initial std: the constants that the real sensors let
+        vary in time, where the H-infinity term acts as a fading memory."""
         mode = self.params["hinf_weighting"]
         if mode == "identity":
             return 1.0 / self._S
         w = np.ones(self._layout.n) if mode == "engineering" else 1.0 / np.sqrt(
             np.diag(self._filter_P0))
-        w[:2] = 0.0
+        w[:7 if mode == "sensor_std" else 2] = 0.0
         return w
 
     def _filter_params_changed(self) -> None:

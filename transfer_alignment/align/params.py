@@ -129,13 +129,14 @@ PARAMETERS: tuple[Param, ...] = (
           "count as this many in the noise estimate (outlier gate)", 0.0, 1e3, open_low=True),
     Param("noise_ceiling", 1e4, "float", "largest noise variance estimate as a multiple of "
           "the nominal one", 1.0, 1e12),
-    Param("noise_colour", True, "bool", "inflate the noise estimate by the innovations' "
+    Param("noise_colour", False, "bool", "inflate the noise estimate by the innovations' "
           "lag-one correlation rho to the white-equivalent variance, (1 + rho) / (1 - rho), "
           "rho <= 0.9"),
     Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity on the SI "
           "states (the paper's L = I), engineering (L = I on m, m/s, arcmin, mg, deg/h) or "
-          "initial_std (states normalised by their initial standard deviations)",
-          choices=("identity", "engineering", "initial_std")),
+          "initial_std (states normalised by their initial standard deviations; position "
+          "out of both) or sensor_std (only the sensor and installation states, normalised)",
+          choices=("identity", "engineering", "initial_std", "sensor_std")),
     # --- filter set-up --------------------------------------------------------------------
     Param("update_rate_hz", 10.0, "float", "measurement update rate, Hz (at most the slave rate)",
           0.01, 1000.0, live=True),
