@@ -28,9 +28,10 @@
     # gain coefficient sigma of the compensation, Eq. 47.
     # Range (0, 1e+06]. Live: may change while running.
     sigma: 1.0
-    # lower bound of the adaptive xi.
+    # lower bound of the adaptive xi (in the units L gives; a bound above sqrt(lambda_max) of
+    # Eq. 51 holds xi where the H-infinity term is negligible).
     # Range (0, 1e+12]. Live: may change while running.
-    xi_min: 0.5
+    xi_min: 1.0e-06
     # upper bound of the adaptive xi.
     # Range (0, 1e+12]. Live: may change while running.
     xi_max: 1000.0
@@ -41,10 +42,34 @@
     # when a bound clips xi) or check with the previous xi first.
     # One of: adapt_first | check_first. Fixed after start-up.
     adapt_order: adapt_first
+    # W of Eq. 52's Delta^T W Delta: innovation (S^-1, the normalised innovation square, chi^2
+    # with m degrees of freedom when the filter is consistent), whitened (R^-1) or identity (the
+    # literal Delta^T Delta, SI units).
+    # One of: innovation | whitened | identity. Fixed after start-up.
+    innovation_weight: innovation
+    # adaptive filter only: sage_husa estimates the diagonal of R from the innovations (fading
+    # memory, gated, floor at the nominal R); none uses the nominal R (the paper).
+    # One of: sage_husa | none. Fixed after start-up.
+    noise_adaptation: sage_husa
+    # fading memory of the noise estimate, s.
+    # Range (0, 1e+06]. Fixed after start-up.
+    noise_memory_s: 10.0
+    # innovations beyond this many standard deviations count as this many in the noise estimate
+    # (outlier gate).
+    # Range (0, 1000]. Fixed after start-up.
+    noise_gate: 5.0
+    # largest noise variance estimate as a multiple of the nominal one.
+    # Range [1, 1e+12]. Fixed after start-up.
+    noise_ceiling: 10000.0
+    # inflate the noise estimate by the innovations' lag-one correlation rho to the
+    # white-equivalent variance, (1 + rho) / (1 - rho), rho <= 0.9.
+    # Fixed after start-up.
+    noise_colour: false
     # L of the H-infinity cost: identity on the SI states (the paper's L = I), engineering (L =
     # I on m, m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial
-    # standard deviations).
-    # One of: identity | engineering | initial_std. Fixed after start-up.
+    # standard deviations; position out of both) or sensor_std (only the sensor and installation
+    # states, normalised).
+    # One of: identity | engineering | initial_std | sensor_std. Fixed after start-up.
     hinf_weighting: identity
     # measurement update rate, Hz (at most the slave rate).
     # Range [0.01, 1000]. Live: may change while running.

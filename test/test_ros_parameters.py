@@ -82,7 +82,7 @@ def test_xi_min_above_xi_max_refused_but_moving_both_together_accepted(make_node
     node, prm = _node(make_node, on_change=forwarded.append)
     result = node.set_parameters([Parameter("xi_min", value=2000.0)])[0]
     assert not result.successful and "xi_min" in result.reason
-    assert prm["xi_min"] == 0.5 and forwarded == []
+    assert prm["xi_min"] == P.param("xi_min").default and forwarded == []
     result = node.set_parameters_atomically([Parameter("xi_min", value=2000.0),
                                              Parameter("xi_max", value=3000.0)])
     assert result.successful, result.reason
