@@ -72,8 +72,9 @@ def test_lever_arm_compensation_is_needed_and_works(truth_master_flight):
 def test_master_latency_compensation():
     flight = _flight(master_nav="truth", complex={"enabled": True, "master_latency_s": 0.05,
                                                   "vibration": {"rate_per_s": 0.0}})
-    _, comp, k = _align(flight)
-    _, ignored, _ = _align(flight, master_latency_s=0.0)
+    # the nominal R (no noise adaptation): an adapted R would partly absorb the ignored delay
+    _, comp, k = _align(flight, noise_adaptation="none")
+    _, ignored, _ = _align(flight, master_latency_s=0.0, noise_adaptation="none")
     assert flight.truth.master_latency_s == 0.05
     # 50 ms of unmodelled delay in a turn: yaw rate x delay shows up as attitude error.
     assert np.abs(comp.attitude_enu[k]).max() < 0.5 * np.abs(ignored.attitude_enu[k]).max()
