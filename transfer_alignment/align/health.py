@@ -41,9 +41,10 @@ class Consistency:
         self._t_updates0: float | None = None
         self._positivity_since: float | None = None
 
-    def check(self, t: float, diag, p: dict) -> Failure | None:
+    def check(self, t: float, diag, p: dict, nis: float) -> Failure | None:
         """After the update at ``t`` (s) with the filter's ``diag`` (filters/base.py), under
-        the parameters ``p``."""
+        the parameters ``p``; ``nis``: the update's normalised innovation squared against the
+        nominal R (:func:`nominal_nis`), so that an adapted R cannot hide a divergence."""
         if not (diag.positivity_failed or diag.fallback):
             self._positivity_since = None
         elif self._positivity_since is None:
@@ -56,7 +57,7 @@ class Consistency:
         if threshold <= 0.0:
             return None
         w = self._nis_window
-        w.append((t, diag.normalised_innovation_sq / len(diag.innovation)))
+        w.append((t, nis / len(diag.innovation)))
         while w[0][0] <= t - window:
             w.popleft()
         if self._t_updates0 is None:
@@ -68,6 +69,14 @@ class Consistency:
             return ("filter_failures_divergence", f"innovations {mean:.3g} times their "
                     f"expected size over {window:g} s (divergence_nis {threshold:g})")
         return None
+
+
+def nominal_nis(diag, H: np.ndarray, R: np.ndarray) -> float:
+    """Delta^T (H P_used H^T + R)^-1 Delta of an update's ``diag`` for the nominal ``R`` (the
+    filter's own NIS when it did not adapt R; H and R in the filter's units)."""
+    S = H @ diag.P_used @ H.T + R
+    d = np.asarray(diag.innovation, dtype=float)
+    return float(d @ np.linalg.solve(S, d))
 
 
 class SlaveGravity:

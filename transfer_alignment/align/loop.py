@@ -22,7 +22,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from transfer_alignment.filters import make_filter
+from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
@@ -30,7 +30,7 @@ from transfer_alignment.nav import earth
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
-from .health import Consistency, Failure, SlaveGravity, covariance_fault
+from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
 from .sync import MasterAt
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
@@ -107,6 +107,10 @@ def measurement_noise(p: dict) -> np.ndarray:
     """R of ``[V_s - V_m (east, north), yaw, pitch, roll]``, (m/s)^2 and rad^2."""
     sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
     return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+
+
+#: Filter keyword arguments named differently from the parameter they come from.
+_FILTER_KWARG_PARAM = {"order": "adapt_order", "noise_memory": "noise_memory_s"}
 
 
 class Epoch(NamedTuple):
@@ -287,12 +291,15 @@ class ErrorStateLoop:
             H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
                                        att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
-            diag = self.filter.update(z, H / self._S[None, :], measurement_noise(p))
+            Hs, R = H / self._S[None, :], measurement_noise(p)
+            diag = self.filter.update(z, Hs, R)
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
         self.last_diag = diag
         sins.set_vertical(h_ref, float(v_ref[2]))
-        failure = self._health() or self._consistency.check(t, diag, p)
+        nis = (nominal_nis(diag, Hs, R) if getattr(self.filter, "noise_adaptation", "none")
+               != "none" else diag.normalised_innovation_sq)
+        failure = self._health() or self._consistency.check(t, diag, p, nis)
         if failure:
             return failure
         self.xi = diag.xi
@@ -360,7 +367,8 @@ class ErrorStateLoop:
             return {"xi": p["xi"], "hinf_weighting": weighting}
         return {"zeta": p["zeta"], "sigma": p["sigma"], "xi_min": p["xi_min"],
                 "xi_max": p["xi_max"], "compensation_exponent": p["compensation_exponent"],
-                "order": p["adapt_order"], "hinf_weighting": weighting}
+                "order": p["adapt_order"], "hinf_weighting": weighting,
+                **adaptation_kwargs(p)}
 
     def _hinf_weights(self) -> np.ndarray:
         """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``).
@@ -369,12 +377,15 @@ class ErrorStateLoop:
         and 'initial_std' weight velocity, attitude and biases (by 1 in m/s, arcmin, mg, deg/h,
         or by 1/initial std) and give the position errors weight 0: velocity plus attitude
         matching does not observe position, whose P grows without bound and would otherwise
-        own lambda_max in Eq. 51 and break condition (33) for any fixed xi."""
+        own lambda_max in Eq. 51 and break condition (33) for any fixed xi. 'sensor_std'
+        weights only the sensor and installation states (gyro drift, accelerometer bias and
+        the model's extra states) by 1/initial std: the constants that the real sensors let
+        vary in time, where the H-infinity term acts as a fading memory."""
         mode = self.params["hinf_weighting"]
         if mode == "identity":
             return 1.0 / self._S
         w = np.ones(self.layout.n) if mode == "engineering" else 1.0 / np.sqrt(np.diag(self._P0))
-        w[:2] = 0.0
+        w[:7 if mode == "sensor_std" else 2] = 0.0
         return w
 
     def set_params(self, params: dict) -> None:
@@ -383,7 +394,7 @@ class ErrorStateLoop:
         self.params = params
         f = self.filter
         for key, value in self._filter_kwargs().items():
-            if P.param(key if key != "order" else "adapt_order").live:
+            if P.param(_FILTER_KWARG_PARAM.get(key, key)).live:
                 setattr(f, key, value)
 
     # ------------------------------------------------------------------ output
