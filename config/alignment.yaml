@@ -98,8 +98,10 @@
     mounting_rpy_deg: [0.0, 0.0, 0.0]
     # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
     # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
-    # Markov).
-    # One of: paper12 | mount15 | flex21. Fixed after start-up.
+    # Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro drift, 3-axis
+    # accelerometer bias and mounting, no position states (the position follows the master while
+    # aligning); full21: full15 plus the flexure of flex21.
+    # One of: paper12 | mount15 | flex21 | full15 | full21. Fixed after start-up.
     model: paper12
     # add a state for the master's time delay beyond master_latency_s, estimated online (1
     # state).
@@ -108,14 +110,15 @@
     # add states for the error of lever_arm_m, for a roughly known lever arm (3 states).
     # Fixed after start-up.
     estimate_lever_arm: false
-    # initial mounting-misalignment standard deviation per axis (mount15, flex21), deg.
+    # initial mounting-misalignment standard deviation per axis (mount15, flex21, full15,
+    # full21), deg.
     # Range (0, 30]. Fixed after start-up.
     init_mounting_std_deg: 1.0
-    # flexure angle standard deviation per slave body axis (FLU x, y, z; flex21), deg.
+    # flexure angle standard deviation per slave body axis (FLU x, y, z; flex21, full21), deg.
     # Range (0, 10] per element. Live: may change while running.
     flexure_sigma_deg: [0.1, 0.05, 0.02]
-    # flexure bandwidth beta per slave body axis (FLU x, y, z; flex21): theta'' + 2 beta theta'
-    # + beta^2 theta = w, rad/s.
+    # flexure bandwidth beta per slave body axis (FLU x, y, z; flex21, full21): theta'' + 2 beta
+    # theta' + beta^2 theta = w, rad/s.
     # Range (0, 100] per element. Live: may change while running.
     flexure_beta_rad_s: [1.0, 1.0, 1.0]
     # initial standard deviation of the master delay beyond master_latency_s (estimate_delay),

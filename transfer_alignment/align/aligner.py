@@ -26,7 +26,11 @@ After ``align_duration_s`` (if > 0) the filter stops and the slave navigates fre
 the vertical channel is held at the last master height with zero vertical velocity.
 
 Installation states beyond the paper (``model`` mount15 / flex21, ``estimate_delay``,
-``estimate_lever_arm``; layout, F, G, H in model/augmented.py). With ``feedback`` the mounting,
+``estimate_lever_arm``; layout, F, G, H in model/augmented.py). ``model`` full15 / full21 put
+them on the full navigation-error core (model/full_model.py: 3-axis velocity and accelerometer
+bias, no position): the vertical velocity is matched and integrated by the slave while
+aligning, and the slave's position follows the master at every update (model/augmented.py,
+vertical channel). With ``feedback`` the mounting,
 delay and lever-arm estimates update the nominal values the measurement uses (the mounting
 ``C_mount``, the time at which the master is read, the lever arm) and are zeroed, like the
 paper's states; the flexure, a zero-mean process, always stays in the state. With ``open_loop``
@@ -91,7 +95,6 @@ from scipy.spatial.transform import Rotation
 
 from transfer_alignment.filters import make_filter
 from transfer_alignment.model import augmented as aug
-from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
@@ -589,7 +592,7 @@ class Aligner:
         self._last_verdict: Verdict | None = None
         self._aligned_since: float | None = None
         self._xi = math.nan
-        self._innovation = np.zeros(em.N_MEAS)
+        self._innovation = np.zeros(self._layout.n_meas)
         # Filter health: normalised innovations (t, nis / m) over the divergence window, the
         # first update's stamp, since when (33) fails; slave gravity-direction sums.
         self._nis_window: deque[tuple[float, float]] = deque()
@@ -646,8 +649,8 @@ class Aligner:
         C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
         gyro_m_flu = self._mounting_flu() @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
-        self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
         L = self._layout
+        self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
         self._S = aug.scale(L, self._state_scale(lat, h))
         sigma, beta = self._flexure_rfu()
         std = aug.initial_std(L, self._initial_std_si(lat), p["init_mounting_std_deg"] * DEG,
@@ -669,7 +672,7 @@ class Aligner:
     def _mounting_flu(self) -> np.ndarray:
         """C from slave body to master body (FLU): yaw, pitch, roll of ``mounting_rpy_deg``
         applied in that order about the master's z, y, x axes, times the fed-back mounting
-        estimate (mount15, flex21)."""
+        estimate (mount15, flex21, full15, full21)."""
         return self._C_mount_flu
 
     def _flexure_rfu(self) -> tuple[np.ndarray, np.ndarray]:
@@ -739,7 +742,8 @@ class Aligner:
             return 1.0 / self._S
         w = np.ones(self._layout.n) if mode == "engineering" else 1.0 / np.sqrt(
             np.diag(self._filter_P0))
-        w[:2] = 0.0
+        if self._layout.position is not None:
+            w[self._layout.position] = 0.0
         return w
 
     def _filter_params_changed(self) -> None:
@@ -757,8 +761,8 @@ class Aligner:
 
     def _R(self) -> np.ndarray:
         p = self.params
-        sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
-        return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+        return aug.measurement_noise(self._layout, p["velocity_noise_m_s"],
+                                     p["attitude_noise_deg"] * DEG)
 
     def _process(self, s: ImuSample) -> list[AlignmentOutput]:
         if self._sins is None:
@@ -816,9 +820,9 @@ class Aligner:
             f_enu = C @ accel_rfu
             L = self._layout
             sigma, beta = self._flexure_rfu()
-            F = aug.system_matrix(L, em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C),
-                                  beta)
-            G, Qc = aug.noise(L, em.noise_input_matrix(C), self._Qc(), sigma, beta,
+            F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
+                                                            f_enu, C), beta)
+            G, Qc = aug.noise(L, aug.core_noise_input(L, C), self._Qc(), sigma, beta,
                               self.params["delay_random_walk_ms_rt_s"] * 1e-3)
             Phi, Qd = aug.discretise(L, F, G, Qc, T)
             S = self._S
@@ -838,7 +842,7 @@ class Aligner:
             updated = m is not None and self._last_diag is not None
             self._verdict.add(t, math.atan2(-C[0, 1], C[1, 1]), f_enu,
                               self._last_diag.normalised_innovation_sq if updated
-                              else math.nan, em.N_MEAS)
+                              else math.nan, L.n_meas)
             if (self.params["align_duration_s"] > 0.0
                     and t - self._t_start >= self.params["align_duration_s"]):
                 self._enter_free_inertial()
@@ -964,12 +968,12 @@ class Aligner:
         gyro_m = self._master_gyro_at(t + self._delay_s)
         gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
                       else self._mounting_flu() @ gyro_s_flu)
-        v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
+        v_ref, lat_ref, lon_ref, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())
         # The states describe the strapdown as it runs (corrected by feedback or not).
-        z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                              self.params["attitude_measurement"])
         L = self._layout
+        z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                    self.params["attitude_measurement"])
         if L.extra:
             v_dot = omega = None
             if L.delay is not None:
@@ -983,7 +987,10 @@ class Aligner:
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
         self._last_diag = diag
-        sins.set_vertical(h_ref, float(v_ref[2]))
+        if L.position is None:
+            sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
+        else:
+            sins.set_vertical(h_ref, float(v_ref[2]))
         failure = self._filter_health() or self._filter_consistency(t, diag)
         if failure:
             return failure
@@ -998,26 +1005,25 @@ class Aligner:
         """The strapdown solution corrected by the current states (identity after feedback)."""
         if self.params["correction"] == "feedback" or self._filter is None:
             return C_b_n, v_enu
-        x = self._x_si()
-        v = np.array(v_enu, dtype=float)
-        v[:2] -= x[2:4]
-        return att.correct_dcm(C_b_n, x[4:7]), v
+        x, L = self._x_si(), self._layout
+        v = np.array(v_enu, dtype=float) - L.vec3(x, "velocity")
+        return att.correct_dcm(C_b_n, x[L.attitude]), v
 
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
-        x = self._x_si()
+        x, L = self._x_si(), self._layout
         sins = self._sins
-        sins.correct_attitude(x[4:7])
-        self._R_applied = att.dcm_from_rotvec(x[4:7]) @ self._R_applied
-        v = sins.v_enu.copy()
-        v[:2] -= x[2:4]
-        sins.set_velocity(v)
-        sins.set_position(sins.lat - x[0], sins.lon - x[1], sins.h)
-        for i in range(2):
-            self._accel_comp_rfu[i] += float(x[7 + i])
+        phi = x[L.attitude]
+        sins.correct_attitude(phi)
+        self._R_applied = att.dcm_from_rotvec(phi) @ self._R_applied
+        sins.set_velocity(sins.v_enu - L.vec3(x, "velocity"))
+        if L.position is not None:
+            sins.set_position(sins.lat - x[L.position.start], sins.lon - x[L.position.start + 1],
+                              sins.h)
+        accel, gyro = L.vec3(x, "accel_bias"), x[L.gyro_drift]
         for i in range(3):
-            self._gyro_comp_rfu[i] += float(x[9 + i])
-        L = self._layout
+            self._accel_comp_rfu[i] += float(accel[i])
+            self._gyro_comp_rfu[i] += float(gyro[i])
         if L.mounting is not None:
             self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
                 att.rfu_to_flu(x[L.mounting]))
@@ -1032,6 +1038,7 @@ class Aligner:
             self._feed_back()
         self._state = AlignmentState.FREE_INERTIAL
         self._reason = ""
+        self._sins.vertical = "hold"
         self._sins.set_vertical(self._sins.h, 0.0)
         self._count("free_inertial_entered")
 
@@ -1039,10 +1046,11 @@ class Aligner:
         """ALIGNING -> ALIGNED when the misalignment and gyro drift standard deviations stay
         below their thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
         p = self.params
-        sd = self._std_si()
-        ok = (max(sd[4], sd[5]) < p["aligned_level_std_arcmin"] * ARCMIN
-              and sd[6] < p["aligned_yaw_std_arcmin"] * ARCMIN
-              and max(sd[9:12]) < p["aligned_gyro_std_deg_h"] * DEG_H)
+        sd, L = self._std_si(), self._layout
+        sd_phi = sd[L.attitude]
+        ok = (max(sd_phi[0], sd_phi[1]) < p["aligned_level_std_arcmin"] * ARCMIN
+              and sd_phi[2] < p["aligned_yaw_std_arcmin"] * ARCMIN
+              and max(sd[L.gyro_drift]) < p["aligned_gyro_std_deg_h"] * DEG_H)
         if not ok:
             self._aligned_since = None
             self._state = AlignmentState.ALIGNING
@@ -1054,28 +1062,30 @@ class Aligner:
         self._reason = ""
 
     def _output(self, t: float) -> AlignmentOutput:
-        sins = self._sins
+        sins, L = self._sins, self._layout
         x = (self._x_si() if self._state != AlignmentState.FREE_INERTIAL
-             else np.zeros(self._layout.n))
+             else np.zeros(L.n))
         sd = self._std_si()
         C_s, v_s = self._corrected_open_loop(sins.C_b_n, sins.v_enu)
         lat, lon = sins.lat, sins.lon
-        if (self.params["correction"] == "open_loop"
+        if (self.params["correction"] == "open_loop" and L.position is not None
                 and self._state != AlignmentState.FREE_INERTIAL):
-            lat, lon = lat - x[0], lon - x[1]
-        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[4:7]) @ self._R_applied)
-        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[9:12]
-        accel_rfu = np.array([self._accel_comp_rfu[0] + x[7], self._accel_comp_rfu[1] + x[8], 0.0])
+            lat, lon = lat - x[L.position.start], lon - x[L.position.start + 1]
+        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
+        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[L.gyro_drift]
+        accel_rfu = np.asarray(self._accel_comp_rfu) + L.vec3(x, "accel_bias")
+        sd_phi = sd[L.attitude]
         nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
                           sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
         if self._state != AlignmentState.FREE_INERTIAL or self._last_verdict is None:
             self._last_verdict = self._verdict.verdict(
-                max(sd[4], sd[5]) / ARCMIN, sd[6] / ARCMIN, max(sd[9:12]) / DEG_H, self.params)
+                max(sd_phi[0], sd_phi[1]) / ARCMIN, sd_phi[2] / ARCMIN,
+                max(sd[L.gyro_drift]) / DEG_H, self.params)
         return AlignmentOutput(
             t=t, state=self._state, phi_enu=phi,
             gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
-            phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
-            accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
+            phi_std=sd_phi, gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
+            accel_bias_std_flu=np.abs(att.rfu_to_flu(L.vec3(sd, "accel_bias"))),
             xi=self._xi, innovation=self._innovation, nav=nav, reason=self._reason,
             diagnostics=self.diagnostics(), extra=self._extra(x, sd),
             quality=self._last_verdict.quality,

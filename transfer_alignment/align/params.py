@@ -158,18 +158,21 @@ PARAMETERS: tuple[Param, ...] = (
     # --- installation states beyond the paper (model/augmented.py) -------------------------
     Param("model", "paper12", "str", "error model: the paper's 12 states; mount15 adds 3 "
           "mounting-misalignment angles (slave body axes); flex21 adds those and a wing-flexure "
-          "angle and rate per axis (second-order Markov)",
-          choices=("paper12", "mount15", "flex21")),
+          "angle and rate per axis (second-order Markov); full15: attitude, 3-axis velocity "
+          "(vertical velocity matched), gyro drift, 3-axis accelerometer bias and mounting, no "
+          "position states (the position follows the master while aligning); full21: full15 "
+          "plus the flexure of flex21",
+          choices=("paper12", "mount15", "flex21", "full15", "full21")),
     Param("estimate_delay", False, "bool", "add a state for the master's time delay beyond "
           "master_latency_s, estimated online (1 state)"),
     Param("estimate_lever_arm", False, "bool", "add states for the error of lever_arm_m, for a "
           "roughly known lever arm (3 states)"),
     Param("init_mounting_std_deg", 1.0, "float", "initial mounting-misalignment standard "
-          "deviation per axis (mount15, flex21), deg", 0.0, 30.0, open_low=True),
+          "deviation per axis (mount15, flex21, full15, full21), deg", 0.0, 30.0, open_low=True),
     Param("flexure_sigma_deg", [0.1, 0.05, 0.02], "float[3]", "flexure angle standard deviation "
-          "per slave body axis (FLU x, y, z; flex21), deg", 0.0, 10.0, live=True, open_low=True),
+          "per slave body axis (FLU x, y, z; flex21, full21), deg", 0.0, 10.0, live=True, open_low=True),
     Param("flexure_beta_rad_s", [1.0, 1.0, 1.0], "float[3]", "flexure bandwidth beta per slave "
-          "body axis (FLU x, y, z; flex21): theta'' + 2 beta theta' + beta^2 theta = w, rad/s",
+          "body axis (FLU x, y, z; flex21, full21): theta'' + 2 beta theta' + beta^2 theta = w, rad/s",
           0.0, 100.0, live=True, open_low=True),
     Param("init_delay_std_ms", 50.0, "float", "initial standard deviation of the master delay "
           "beyond master_latency_s (estimate_delay), ms", 0.0, 1e4, open_low=True),

@@ -2,13 +2,17 @@
 misalignment, wing flexure, master time delay and lever arm; the state layout, scaling, F, G, H
 and discretisation of the augmented model in one place.
 
-The 12 paper states (``error_model``) come first, the extra blocks after them in this order
-(SI units inside, the filter's units in brackets):
+Twelve navigation-error states (the core) come first: the paper's (``error_model``: position,
+horizontal velocity, attitude, x/y accelerometer bias, gyro drift; 5 measurements) for
+paper12, mount15 and flex21, or the full core (``full_model``: attitude, 3-axis velocity, gyro
+drift, 3-axis accelerometer bias, no position; 6 measurements, the vertical velocity matched)
+for full15 and full21. :class:`Layout` says where each navigation block sits. The extra blocks
+follow in this order (SI units inside, the filter's units in brackets):
 
-- ``mounting`` (``model`` mount15, flex21): ``mu`` (3,), rad [arcmin], the slave body's
+- ``mounting`` (``model`` mount15, flex21, full15, full21): ``mu`` (3,), rad [arcmin], the slave body's
   mounting error as a small rotation in slave body axes (RFU):
   ``C_mount_true = C_mount_nominal exp([mu x])`` (slave body -> master body). Random constant.
-- ``flexure`` (flex21): angles ``theta`` (3,), rad [arcmin], and rates ``theta'`` (3,), rad/s
+- ``flexure`` (flex21, full21): angles ``theta`` (3,), rad [arcmin], and rates ``theta'`` (3,), rad/s
   [arcmin/s], slave body RFU, a time-varying mounting on top of ``mu``:
   ``C_slave = C_master C_mount_nominal exp([mu x]) exp([theta x])``; per axis the second-order
   Gauss-Markov process ``theta'' + 2 beta theta' + beta^2 theta = w`` with
@@ -19,13 +23,14 @@ The 12 paper states (``error_model``) come first, the extra blocks after them in
 - ``lever_arm`` (``estimate_lever_arm``): ``dr`` (3,), m [m], error of the nominal lever arm in
   master body axes (RFU): ``r_true = r_nominal + dr``. Random constant.
 
-Measurement (slave minus master, ``error_model.measurement``), to first order in the extra
+Measurement (slave minus master, :func:`core_measurement`), to first order in the extra
 states, with ``H1`` the attitude Jacobian at the reference ``C_ref = C_master C_mount_nominal``
 (RFU slave body -> ENU):
 
 - attitude rows: ``H1 (phi - C_ref (mu + theta))`` (the true slave is the reference rotated by
   ``mu + theta`` in its own axes), so ``mu`` and ``theta`` get ``-H1 C_ref``;
-- delay: the reference is the master ``tau`` earlier, so the velocity rows get ``+dV_ref/dt``
+- delay: the reference is the master ``tau`` earlier, so the velocity rows (2 or 3) get
+  ``+dV_ref/dt``
   (the slave point's acceleration, ENU) and the attitude rows ``-H1 omega_ref`` (the
   reference's rotation rate in ENU: ``dC_ref/dt C_ref^T = [omega_ref x]``);
 - lever arm: the reference velocity is ``v_m + C_m (w_m x r)``, so the velocity rows get
@@ -34,6 +39,13 @@ states, with ``H1`` the attitude Jacobian at the reference ``C_ref = C_master C_
 None of the extra states enters the navigation error dynamics, and no navigation error enters
 theirs: F and the process noise are block diagonal (12 | extra), so :func:`discretise` treats
 the blocks separately, the 12 as ``error_model.discretise`` does and the extra ones exactly.
+
+Vertical channel (:attr:`Layout.vertical`): the paper's core has no dV_U, so while aligning the
+slave's height and vertical velocity follow the master (``"hold"``, set at every update). The
+full core estimates dV_U from the matched vertical velocity: the slave integrates its own
+vertical velocity (``"free"``), the filter keeps it bounded, and the slave's position (height
+included) follows the master at every update instead of the position states the full core does
+not have. During free-inertial navigation both hold the height (altitude hold, ``"hold"``).
 """
 from __future__ import annotations
 
@@ -46,8 +58,14 @@ from transfer_alignment.nav import earth
 from transfer_alignment.nav.attitude import skew
 
 from . import error_model as em
+from . import full_model as fm
 
-MODELS = ("paper12", "mount15", "flex21")
+MODELS = ("paper12", "mount15", "flex21", "full15", "full21")
+#: The extra blocks of each model.
+_MODEL_BLOCKS = {"paper12": (), "mount15": ("mounting",),
+                 "flex21": ("mounting", "flexure_angle", "flexure_rate"),
+                 "full15": ("mounting",),
+                 "full21": ("mounting", "flexure_angle", "flexure_rate")}
 DEG = math.pi / 180.0
 ARCMIN = DEG / 60.0
 
@@ -66,9 +84,15 @@ _PAPER_UNITS = ("m", "m", "m/s", "m/s", "arcmin", "arcmin", "arcmin", "mg", "mg"
 @dataclass(frozen=True)
 class Layout:
     """The state vector of one option set: ``names`` and filter ``units`` of every state (the 12
-    paper states first), the slice of each extra block (None if absent) and ``extra_scale``,
+    core states first), the slice of each extra block (None if absent) and ``extra_scale``,
     the filter units per SI unit of the extra states (the 12 have theirs from the aligner,
-    which depend on the latitude)."""
+    which depend on the latitude).
+
+    Core blocks: ``position`` (dlat, dlon; None in the full core), ``velocity`` (dV_E, dV_N
+    and, full core, dV_U), ``attitude`` (phi, ENU), ``accel_bias`` (body x, y and, full core,
+    z), ``gyro_drift`` (body x, y, z); measurement rows ``meas_velocity`` and
+    ``meas_attitude`` of the ``n_meas`` measurements; ``vertical`` the slave strapdown's
+    vertical channel while aligning (module docstring)."""
 
     model: str
     estimate_delay: bool
@@ -76,6 +100,16 @@ class Layout:
     names: tuple[str, ...]
     units: tuple[str, ...]
     extra_scale: np.ndarray
+    full: bool
+    position: slice | None
+    velocity: slice
+    attitude: slice
+    accel_bias: slice
+    gyro_drift: slice
+    n_meas: int
+    meas_velocity: slice
+    meas_attitude: slice
+    vertical: str
     mounting: slice | None = None
     flexure_angle: slice | None = None
     flexure_rate: slice | None = None
@@ -102,20 +136,38 @@ class Layout:
                 mask[s] = False
         return mask
 
+    def vec3(self, x, block: str) -> np.ndarray:
+        """The ``"velocity"`` (ENU) or ``"accel_bias"`` (body RFU) block of ``x`` (n,) as a
+        3-vector, its third component 0 when the core does not carry it."""
+        s = getattr(self, block)
+        out = np.zeros(3)
+        out[:s.stop - s.start] = np.asarray(x)[s]
+        return out
+
 
 def layout(model: str = "paper12", estimate_delay: bool = False,
            estimate_lever_arm: bool = False) -> Layout:
     """The state layout of ``model`` ('paper12', 'mount15' = + mounting, 'flex21' = + mounting
-    and flexure) with the optional delay (+1) and lever-arm (+3) states."""
+    and flexure; 'full15', 'full21' the same on the full core) with the optional delay (+1)
+    and lever-arm (+3) states."""
     if model not in MODELS:
         raise ValueError(f"model must be one of {', '.join(MODELS)}, got {model!r}")
-    blocks = {"paper12": [], "mount15": ["mounting"],
-              "flex21": ["mounting", "flexure_angle", "flexure_rate"]}[model]
+    blocks = list(_MODEL_BLOCKS[model])
     if estimate_delay:
         blocks.append("delay")
     if estimate_lever_arm:
         blocks.append("lever_arm")
-    names, units, scale, slices = list(em.STATE_NAMES), list(_PAPER_UNITS), [], {}
+    full = model.startswith("full")
+    core = dict(
+        full=True, position=None, velocity=fm.VELOCITY, attitude=fm.ATTITUDE,
+        accel_bias=fm.ACCEL, gyro_drift=fm.GYRO, n_meas=fm.N_MEAS, meas_velocity=slice(0, 3),
+        meas_attitude=slice(3, 6), vertical="free") if full else dict(
+        full=False, position=slice(0, 2), velocity=slice(2, 4), attitude=slice(4, 7),
+        accel_bias=slice(7, 9), gyro_drift=slice(9, 12), n_meas=em.N_MEAS,
+        meas_velocity=slice(0, 2), meas_attitude=slice(2, 5), vertical="hold")
+    names = list(fm.STATE_NAMES if full else em.STATE_NAMES)
+    units = list(fm.UNITS if full else _PAPER_UNITS)
+    scale, slices = [], {}
     for b in blocks:
         states, unit, s = _BLOCKS[b]
         slices[b] = slice(len(names), len(names) + len(states))
@@ -123,21 +175,33 @@ def layout(model: str = "paper12", estimate_delay: bool = False,
         units += [unit] * len(states)
         scale += [s] * len(states)
     return Layout(model, bool(estimate_delay), bool(estimate_lever_arm), tuple(names),
-                  tuple(units), np.array(scale), **slices)
+                  tuple(units), np.array(scale), **core, **slices)
+
+
+def core_from_paper(lay: Layout, values12) -> np.ndarray:
+    """Per-state values (12,) of the core from those of the paper's 12 states (scale, initial
+    std): the full core drops the position, its dV_U takes dV_N's and its z accelerometer
+    bias the y one's."""
+    v = np.asarray(values12, dtype=float)
+    if not lay.full:
+        return v
+    return np.concatenate([v[4:7], v[[2, 3, 3]], v[9:12], v[[7, 8, 8]]])
 
 
 def scale(lay: Layout, S12) -> np.ndarray:
-    """Filter units per SI unit of every state: the 12 paper states' ``S12`` then the extras."""
-    return np.concatenate([np.asarray(S12, dtype=float), lay.extra_scale])
+    """Filter units per SI unit of every state: the core's (from the paper states' ``S12``,
+    :func:`core_from_paper`) then the extras."""
+    return np.concatenate([core_from_paper(lay, S12), lay.extra_scale])
 
 
 def initial_std(lay: Layout, std12, mounting_rad: float, flexure_sigma_rfu, flexure_beta_rfu,
                 delay_s: float, lever_arm_m: float) -> np.ndarray:
-    """Initial standard deviations (n,), SI: the 12 of ``std12``, ``mounting_rad`` per mounting
+    """Initial standard deviations (n,), SI: the core's from the paper states' ``std12``
+    (:func:`core_from_paper`), ``mounting_rad`` per mounting
     axis, the stationary flexure stds (``sigma``, rad, and ``beta sigma``, rad/s, RFU axes),
     ``delay_s`` and ``lever_arm_m`` per axis."""
     sd = np.zeros(lay.n)
-    sd[:em.N_STATES] = std12
+    sd[:em.N_STATES] = core_from_paper(lay, std12)
     sigma = np.asarray(flexure_sigma_rfu, dtype=float)
     if lay.mounting is not None:
         sd[lay.mounting] = mounting_rad
@@ -151,8 +215,33 @@ def initial_std(lay: Layout, std12, mounting_rad: float, flexure_sigma_rfu, flex
     return sd
 
 
+def core_system_matrix(lay: Layout, lat: float, h: float, v_enu, f_enu, C_b_n) -> np.ndarray:
+    """F (12x12) of the core (``error_model`` or ``full_model.system_matrix``, same arguments)."""
+    return (fm if lay.full else em).system_matrix(lat, h, v_enu, f_enu, C_b_n)
+
+
+def core_noise_input(lay: Layout, C_b_n) -> np.ndarray:
+    """G (12x6) of the core for the 6 sensor noises (``noise_input_matrix``)."""
+    return (fm if lay.full else em).noise_input_matrix(C_b_n)
+
+
+def core_measurement(lay: Layout, C_slave, v_slave_enu, C_ref, v_ref_enu,
+                     attitude: str = "euler"):
+    """z (n_meas,) and the core's H (n_meas x 12): slave minus reference velocity (E, N; and U
+    for the full core) and attitude (``error_model.measurement``, ``full_model.measurement``)."""
+    return (fm if lay.full else em).measurement(C_slave, v_slave_enu, C_ref, v_ref_enu,
+                                                attitude)
+
+
+def measurement_noise(lay: Layout, velocity_std: float, attitude_std: float) -> np.ndarray:
+    """R (n_meas x n_meas): ``velocity_std`` (m/s) on each velocity row, ``attitude_std`` (rad)
+    on each attitude row."""
+    nv = lay.meas_velocity.stop
+    return np.diag([velocity_std ** 2] * nv + [attitude_std ** 2] * (lay.n_meas - nv))
+
+
 def system_matrix(lay: Layout, F12, flexure_beta_rfu=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """F (n x n): the paper's ``F12`` and, for the flexure, ``d theta / dt = theta'``,
+    """F (n x n): the core's ``F12`` (:func:`core_system_matrix`) and, for the flexure, ``d theta / dt = theta'``,
     ``d theta' / dt = -beta^2 theta - 2 beta theta'`` per axis (``flexure_beta_rfu``, rad/s);
     the other extra states are constants (mounting, lever arm) or a random walk (delay)."""
     F = np.zeros((lay.n, lay.n))
@@ -169,7 +258,7 @@ def system_matrix(lay: Layout, F12, flexure_beta_rfu=(1.0, 1.0, 1.0)) -> np.ndar
 def noise(lay: Layout, G12, Qc12, flexure_sigma_rfu=(0.0, 0.0, 0.0),
           flexure_beta_rfu=(1.0, 1.0, 1.0), delay_random_walk_s_rt_s: float = 0.0):
     """Noise input G (n x (6 + k)) and its power spectral density Qc ((6 + k) x (6 + k)): the
-    paper's 6 sensor noises, then one white noise per flexure rate (PSD ``4 beta^3 sigma^2``,
+    6 sensor noises (``G12`` of :func:`core_noise_input`), then one white noise per flexure rate (PSD ``4 beta^3 sigma^2``,
     rad^2/s^3) and one for the delay's random walk (PSD ``delay_random_walk_s_rt_s^2``, s^2/s)."""
     driven, psd = [], []
     if lay.flexure_rate is not None:
@@ -213,27 +302,29 @@ def discretise(lay: Layout, F, G, Qc, T: float):
 
 def measurement_matrix(lay: Layout, H12, C_ref, C_master=None, w_master_rad_s=None,
                        v_dot_ref_enu=None, omega_ref_enu=None) -> np.ndarray:
-    """H (5 x n): the paper's ``H12`` (from ``error_model.measurement`` at ``C_ref``, the
+    """H (n_meas x n): the core's ``H12`` (from :func:`core_measurement` at ``C_ref``, the
     reference attitude of the slave body, RFU -> ENU) and the extra columns of the module
     docstring. Needed only for the blocks present: ``C_master`` (master RFU body -> ENU) and
     ``w_master_rad_s`` (master body rate, RFU) for the lever arm; ``v_dot_ref_enu`` (m/s^2)
     (``nav.strapdown.nav_rates`` of the slave) and ``omega_ref_enu`` (rad/s,
     :func:`nav_rate_of_body` of the master) of the reference for the delay."""
-    H = np.zeros((em.N_MEAS, lay.n))
+    rv, ra = lay.meas_velocity, lay.meas_attitude
+    nv = rv.stop - rv.start
+    H = np.zeros((lay.n_meas, lay.n))
     H[:, :em.N_STATES] = H12
-    H1 = np.asarray(H12)[2:5, 4:7]
+    H1 = np.asarray(H12)[ra, lay.attitude]
     if lay.mounting is not None or lay.flexure_angle is not None:
         H_mount = -H1 @ np.asarray(C_ref, dtype=float)
         for s in (lay.mounting, lay.flexure_angle):
             if s is not None:
-                H[2:5, s] = H_mount
+                H[ra, s] = H_mount
     if lay.delay is not None:
         i = lay.delay.start
-        H[0:2, i] = np.asarray(v_dot_ref_enu, dtype=float)[:2]
-        H[2:5, i] = -H1 @ np.asarray(omega_ref_enu, dtype=float)
+        H[rv, i] = np.asarray(v_dot_ref_enu, dtype=float)[:nv]
+        H[ra, i] = -H1 @ np.asarray(omega_ref_enu, dtype=float)
     if lay.lever_arm is not None:
-        H[0:2, lay.lever_arm] = (np.asarray(C_master, dtype=float)
-                                 @ skew(np.asarray(w_master_rad_s, dtype=float)))[:2]
+        H[rv, lay.lever_arm] = (np.asarray(C_master, dtype=float)
+                                @ skew(np.asarray(w_master_rad_s, dtype=float)))[:nv]
     return H
 
 

@@ -190,6 +190,17 @@ class Strapdown:
         self._lat, self._lon, self._h = float(lat), float(lon), float(h)
         self._rm_h = earth.radii(self._lat)[0] + self._h
 
+    @property
+    def vertical(self) -> str:
+        """The vertical channel: ``"hold"`` or ``"free"`` (class docstring); settable."""
+        return "free" if self._free else "hold"
+
+    @vertical.setter
+    def vertical(self, mode: str) -> None:
+        if mode not in ("hold", "free"):
+            raise ValueError(f"vertical must be 'hold' or 'free', not {mode!r}")
+        self._free = mode == "free"
+
     def set_vertical(self, h: float, v_up: float) -> None:
         """Set height (m) and vertical velocity (m/s), the held values in ``"hold"`` mode."""
         self._h = float(h)

@@ -6,7 +6,8 @@ Level of each status word (the contract's "OK, WARN, ERROR, STALE"):
 The status ``message`` is the word alone; the why is the ``reason`` value.
 
 Key/values of an alignment status, in this order: ``filter``, ``reason``, ``stamp_s``, ``xi``,
-``innovation`` (slave minus master: dVE, dVN in m/s, then the attitude residuals in rad),
+``innovation`` (slave minus master: dVE, dVN (and dVU with ``model`` full15 / full21) in m/s,
+then the attitude residuals in rad),
 ``compensations`` (adaptive filter P_cp replacements so far), the estimates and their standard
 deviations in the units of the parameter table (misalignment ENU arcmin, gyro drift FLU deg/h,
 accelerometer bias FLU mg), then the aligner's counters, then whatever the node adds (input
