@@ -170,9 +170,11 @@ PARAMETERS: tuple[Param, ...] = (
     Param("init_mounting_std_deg", 1.0, "float", "initial mounting-misalignment standard "
           "deviation per axis (mount15, flex21, full15, full21), deg", 0.0, 30.0, open_low=True),
     Param("flexure_sigma_deg", [0.1, 0.05, 0.02], "float[3]", "flexure angle standard deviation "
-          "per slave body axis (FLU x, y, z; flex21, full21), deg", 0.0, 10.0, live=True, open_low=True),
+          "per slave body axis (FLU x, y, z; flex21, full21), deg", 0.0, 10.0, live=True,
+          open_low=True),
     Param("flexure_beta_rad_s", [1.0, 1.0, 1.0], "float[3]", "flexure bandwidth beta per slave "
-          "body axis (FLU x, y, z; flex21, full21): theta'' + 2 beta theta' + beta^2 theta = w, rad/s",
+          "body axis (FLU x, y, z; flex21, full21): theta'' + 2 beta theta' + beta^2 theta = w, "
+          "rad/s",
           0.0, 100.0, live=True, open_low=True),
     Param("init_delay_std_ms", 50.0, "float", "initial standard deviation of the master delay "
           "beyond master_latency_s (estimate_delay), ms", 0.0, 1e4, open_low=True),

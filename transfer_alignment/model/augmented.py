@@ -9,11 +9,11 @@ drift, 3-axis accelerometer bias, no position; 6 measurements, the vertical velo
 for full15 and full21. :class:`Layout` says where each navigation block sits. The extra blocks
 follow in this order (SI units inside, the filter's units in brackets):
 
-- ``mounting`` (``model`` mount15, flex21, full15, full21): ``mu`` (3,), rad [arcmin], the slave body's
-  mounting error as a small rotation in slave body axes (RFU):
+- ``mounting`` (``model`` mount15, flex21, full15, full21): ``mu`` (3,), rad [arcmin], the
+  slave body's mounting error as a small rotation in slave body axes (RFU):
   ``C_mount_true = C_mount_nominal exp([mu x])`` (slave body -> master body). Random constant.
-- ``flexure`` (flex21, full21): angles ``theta`` (3,), rad [arcmin], and rates ``theta'`` (3,), rad/s
-  [arcmin/s], slave body RFU, a time-varying mounting on top of ``mu``:
+- ``flexure`` (flex21, full21): angles ``theta`` (3,), rad [arcmin], and rates ``theta'``
+  (3,), rad/s [arcmin/s], slave body RFU, a time-varying mounting on top of ``mu``:
   ``C_slave = C_master C_mount_nominal exp([mu x]) exp([theta x])``; per axis the second-order
   Gauss-Markov process ``theta'' + 2 beta theta' + beta^2 theta = w`` with
   ``E[w w] = 4 beta^3 sigma^2 delta``, stationary std ``sigma`` (rad) and rate std
@@ -241,9 +241,10 @@ def measurement_noise(lay: Layout, velocity_std: float, attitude_std: float) -> 
 
 
 def system_matrix(lay: Layout, F12, flexure_beta_rfu=(1.0, 1.0, 1.0)) -> np.ndarray:
-    """F (n x n): the core's ``F12`` (:func:`core_system_matrix`) and, for the flexure, ``d theta / dt = theta'``,
-    ``d theta' / dt = -beta^2 theta - 2 beta theta'`` per axis (``flexure_beta_rfu``, rad/s);
-    the other extra states are constants (mounting, lever arm) or a random walk (delay)."""
+    """F (n x n): the core's ``F12`` (:func:`core_system_matrix`) and, for the flexure,
+    ``d theta / dt = theta'``, ``d theta' / dt = -beta^2 theta - 2 beta theta'`` per axis
+    (``flexure_beta_rfu``, rad/s); the other extra states are constants (mounting, lever arm)
+    or a random walk (delay)."""
     F = np.zeros((lay.n, lay.n))
     F[:em.N_STATES, :em.N_STATES] = F12
     if lay.flexure_angle is not None:
@@ -258,8 +259,9 @@ def system_matrix(lay: Layout, F12, flexure_beta_rfu=(1.0, 1.0, 1.0)) -> np.ndar
 def noise(lay: Layout, G12, Qc12, flexure_sigma_rfu=(0.0, 0.0, 0.0),
           flexure_beta_rfu=(1.0, 1.0, 1.0), delay_random_walk_s_rt_s: float = 0.0):
     """Noise input G (n x (6 + k)) and its power spectral density Qc ((6 + k) x (6 + k)): the
-    6 sensor noises (``G12`` of :func:`core_noise_input`), then one white noise per flexure rate (PSD ``4 beta^3 sigma^2``,
-    rad^2/s^3) and one for the delay's random walk (PSD ``delay_random_walk_s_rt_s^2``, s^2/s)."""
+    6 sensor noises (``G12`` of :func:`core_noise_input`), then one white noise per flexure
+    rate (PSD ``4 beta^3 sigma^2``, rad^2/s^3) and one for the delay's random walk (PSD
+    ``delay_random_walk_s_rt_s^2``, s^2/s)."""
     driven, psd = [], []
     if lay.flexure_rate is not None:
         b = np.asarray(flexure_beta_rfu, dtype=float)
