@@ -9,8 +9,10 @@ import math
 
 import numpy as np
 import pytest
+from scipy.spatial.transform import Rotation
 
 from transfer_alignment.align.aligner import Aligner, slave_point
+from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.align.sync import MasterAt
 from transfer_alignment.eval import metrics, run
 from transfer_alignment.model import augmented as aug
@@ -88,7 +90,7 @@ def _central(f, n, step):
 def _model_H(motion, t, lay, attitude, C_mount_flu, lever_arm_flu):
     C_ref, v_ref = _reference(motion, t, C_mount_flu, lever_arm_flu)
     C_s, v_s, k = _slave(motion, t)
-    _, H12 = em.measurement(C_s, v_s, C_ref, v_ref, attitude)
+    _, H12 = aug.core_measurement(lay, C_s, v_s, C_ref, v_ref, attitude)
     m, C_m_flu, w_m_flu = _master(motion, t)
     v_dot = nav_rates(C_s, v_s, float(k.lat[0]), float(k.h[0]), k.w_ib_b[0], k.f_b[0])[1]
     omega = aug.nav_rate_of_body(C_m_flu, w_m_flu, m.lat, m.h, m.v_enu)
@@ -118,14 +120,16 @@ def test_layouts_put_the_paper_states_first_and_name_every_extra_state():
         aug.layout("psins36")
 
 
+@pytest.mark.parametrize("model", ["flex21", "full21"])
 @pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
 @pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
 def test_mounting_and_flexure_columns_are_the_derivative_of_the_attitude_residual(
-        motion, attitude, t):
+        motion, attitude, t, model):
     """The simulator's slave is the master times C_mount exp([theta x]): perturb its mounting
     (C_mount exp([mu x])) or its flexure, keep the aligner's nominal reference, difference the
-    measured residual."""
-    lay = aug.layout("flex21")
+    measured residual (the paper's core and the full one, whose velocity rows include V_U)."""
+    lay = aug.layout(model)
+    ra = lay.meas_attitude
     C_mount = _C_mount_flu(MOUNT_RPY_DEG)
     C_ref, _ = _reference(motion, t, C_mount, [1.5, -6.0, 0.3])
     H = _model_H(motion, t, lay, attitude, C_mount, [1.5, -6.0, 0.3])
@@ -145,25 +149,28 @@ def test_mounting_and_flexure_columns_are_the_derivative_of_the_attitude_residua
         J_flex = _central(z_flex, 3, 1e-6)
     finally:
         motion.relative = nominal
-    assert _rel_err(H[2:5, lay.mounting], J_mount) < 1e-6
-    assert _rel_err(H[2:5, lay.flexure_angle], J_flex) < 1e-6
+    assert _rel_err(H[ra, lay.mounting], J_mount) < 1e-6
+    assert _rel_err(H[ra, lay.flexure_angle], J_flex) < 1e-6
     # Neither moves the slave: no velocity columns; the flexure rate is not measured.
-    assert np.all(H[0:2, 12:] == 0.0) and np.all(H[:, lay.flexure_rate] == 0.0)
+    assert np.all(H[lay.meas_velocity, 12:] == 0.0) and np.all(H[:, lay.flexure_rate] == 0.0)
 
 
+@pytest.mark.parametrize("model", ["paper12", "full15"])
 @pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
 @pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
-def test_delay_column_is_the_rate_of_the_reference(motion, attitude, t):
+def test_delay_column_is_the_rate_of_the_reference(motion, attitude, t, model):
     """A master tau older than assumed: the aligner compares the slave at t with the reference
     at t - tau. The column, built from the slave's own navigation rates and the master's body
-    rate, is the derivative of that residual along the simulated flight."""
-    lay = aug.layout("paper12", estimate_delay=True)
+    rate, is the derivative of that residual along the simulated flight (full15: the vertical
+    velocity row too)."""
+    lay = aug.layout(model, estimate_delay=True)
+    rv, ra = lay.meas_velocity, lay.meas_attitude
     C_mount, r = _C_mount_flu(MOUNT_RPY_DEG), [1.5, -6.0, 0.3]
     C_s, v_s, _ = _slave(motion, t)
 
     def z(tau):
         C_ref, v_ref = _reference(motion, t - tau[0], C_mount, r)
-        return em.measurement(C_s, v_s, C_ref, v_ref, attitude)[0]
+        return aug.core_measurement(lay, C_s, v_s, C_ref, v_ref, attitude)[0]
 
     J = _central(z, 1, 1e-3)[:, 0]
     H = _model_H(motion, t, lay, attitude, C_mount, r)[:, lay.delay.start]
@@ -173,18 +180,20 @@ def test_delay_column_is_the_rate_of_the_reference(motion, attitude, t):
     m, C_m_flu, w_m_flu = _master(motion, t)
     w_nb = np.linalg.norm(aug.nav_rate_of_body(C_m_flu, w_m_flu, m.lat, m.h, m.v_enu))
     tol = 2.0 * w_nb * earth.OMEGA_IE * np.linalg.norm(r)
-    assert np.abs(H[0:2] - J[0:2]).max() < tol
-    assert _rel_err(H[2:5], J[2:5]) < 1e-4
+    assert np.abs(H[rv] - J[rv]).max() < tol
+    assert _rel_err(H[ra], J[ra]) < 1e-4
     if t == T_TURN:
-        assert np.linalg.norm(J[0:2]) > 1.0 and np.linalg.norm(J[2:5]) > 0.05   # observable
+        assert np.linalg.norm(J[rv]) > 1.0 and np.linalg.norm(J[ra]) > 0.05   # observable
 
 
+@pytest.mark.parametrize("model", ["paper12", "full15"])
 @pytest.mark.parametrize("t", [5.0, T_TURN, 40.0])
-def test_lever_arm_columns_are_the_derivative_of_the_velocity_residual(motion, t):
+def test_lever_arm_columns_are_the_derivative_of_the_velocity_residual(motion, t, model):
     """Exactly the derivative of the aligner's own reference (v_m + C_m (w x r)); and within
     the Earth rate (which the reference's inertial w adds to the true w_eb) of the simulator's
-    slave velocity for a perturbed true lever arm."""
-    lay = aug.layout("paper12", estimate_lever_arm=True)
+    slave velocity for a perturbed true lever arm (full15: the vertical velocity row too)."""
+    lay = aug.layout(model, estimate_lever_arm=True)
+    rv, ra = lay.meas_velocity, lay.meas_attitude
     C_mount, r = _C_mount_flu(MOUNT_RPY_DEG), np.array([1.5, -6.0, 0.3])
     C_ref, v_ref = _reference(motion, t, C_mount, r)
     C_s, _, _ = _slave(motion, t)
@@ -193,13 +202,13 @@ def test_lever_arm_columns_are_the_derivative_of_the_velocity_residual(motion, t
 
     def z_model(dr_rfu):
         v_true = slave_point(m, C_flu, w_flu, r + att.rfu_to_flu(dr_rfu))[0]
-        return em.measurement(C_s, v_true, C_ref, v_ref)[0]
+        return aug.core_measurement(lay, C_s, v_true, C_ref, v_ref)[0]
 
     nominal = motion.lever_arm_rfu.copy()
 
     def z_sim(dr_rfu):
         motion.lever_arm_rfu = nominal + dr_rfu
-        return em.measurement(C_s, _slave(motion, t)[1], C_ref, v_ref)[0]
+        return aug.core_measurement(lay, C_s, _slave(motion, t)[1], C_ref, v_ref)[0]
 
     try:
         J_sim = _central(z_sim, 3, 1e-2)
@@ -207,8 +216,10 @@ def test_lever_arm_columns_are_the_derivative_of_the_velocity_residual(motion, t
         motion.lever_arm_rfu = nominal
     J_model = _central(z_model, 3, 1e-2)
     np.testing.assert_allclose(H, J_model, rtol=0, atol=1e-12)
-    assert np.abs(H[0:2] - J_sim[0:2]).max() < 2.0 * earth.OMEGA_IE
-    assert np.all(H[2:5] == 0.0) and np.all(J_sim[2:5] == 0.0)
+    assert np.abs(H[rv] - J_sim[rv]).max() < 2.0 * earth.OMEGA_IE
+    assert np.all(H[ra] == 0.0) and np.all(J_sim[ra] == 0.0)
+    if model == "full15" and t == T_TURN:   # the vertical velocity sees the lever arm
+        assert np.abs(J_sim[2]).max() > 0.05
 
 
 def _augmented_step(lay, T, sigma, beta, delay_rw):
@@ -318,15 +329,17 @@ def test_mount15_estimates_an_unknown_mounting_where_the_paper_model_is_biased(r
     np.testing.assert_array_equal(out[-1].extra["mounting_rad_flu"][0], mu)
 
 
-def test_mount15_open_loop_reaches_the_feedback_estimate(rigid_flight):
-    out, e, k = _align(rigid_flight, mounting_rpy_deg=[0.0, 0.0, 0.0], model="mount15",
+@pytest.mark.parametrize("model", ["mount15", "full15"])
+def test_mount15_open_loop_reaches_the_feedback_estimate(rigid_flight, model):
+    out, e, k = _align(rigid_flight, mounting_rpy_deg=[0.0, 0.0, 0.0], model=model,
                        correction="open_loop")
     mu_true = att.rotvec_from_dcm(rigid_flight.truth.C_mount_flu)
     assert _max(out[k].extra["mounting_rad_flu"][0] - mu_true, ARCMIN) < 0.2
     assert _max(e.attitude_enu[k], ARCMIN) < 0.2
 
 
-def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error():
+@pytest.mark.parametrize("model", ["flex21", "full21"])
+def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error(model):
     """Flexure (0.1, 0.05, 0.02 deg, 1 rad/s) on, nothing else. Over the last 40 s of
     alignment the estimated slave-to-master rotation (mounting + flexure) follows the true
     flexure to 0.5 arcmin RMS, and the slave attitude error drops from the paper model's
@@ -334,7 +347,7 @@ def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error
     flexure's slow part is hardly observable in 60 s: its error stays within the filter's std."""
     flight = _flight({"flexure": {"sigma_deg": [0.1, 0.05, 0.02]}})
     _, paper, k = _align(flight)
-    out, flex, _ = _align(flight, model="flex21")
+    out, flex, _ = _align(flight, model=model)
     t = np.array([o.t for o in out])
     window = (t - t[0] > 20.0) & (t <= out[k].t)
     truth = flight.truth.flexure_flu[np.searchsorted(flight.truth.t, t - 1e-9)]
@@ -356,12 +369,13 @@ def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error
     assert _max(flex.gyro_bias_flu[k], DEG_H) < 0.6 * _max(paper.gyro_bias_flu[k], DEG_H)
 
 
-def test_delay_state_finds_an_unknown_master_latency():
+@pytest.mark.parametrize("model", ["paper12", "full15"])
+def test_delay_state_finds_an_unknown_master_latency(model):
     """The master's data are 50 ms older than their stamps; the aligner is told 0. Velocity
     and attitude matching in the turns see acceleration x delay and rate x delay."""
     flight = _flight({"master_latency_s": 0.05})
     _, paper, k = _align(flight, master_latency_s=0.0)
-    out, delay, _ = _align(flight, master_latency_s=0.0, estimate_delay=True)
+    out, delay, _ = _align(flight, master_latency_s=0.0, estimate_delay=True, model=model)
     latency, latency_sd = out[k].extra["master_latency_s"]
     assert abs(latency - 0.05) < 0.002 and abs(latency - 0.05) < 3 * latency_sd
     assert _max(paper.attitude_enu[k], ARCMIN) > 2.0
@@ -370,13 +384,14 @@ def test_delay_state_finds_an_unknown_master_latency():
     assert _max(delay.accel_bias_flu[k, :2], MG) < 0.02
 
 
-def test_lever_arm_states_correct_a_roughly_known_lever_arm(rigid_flight):
+@pytest.mark.parametrize("model", ["paper12", "full15"])
+def test_lever_arm_states_correct_a_roughly_known_lever_arm(rigid_flight, model):
     """The lever arm is given (0.7, -0.8, 0.5) m wrong: the paper's model takes the omega x dr
     velocity for accelerometer bias; the lever-arm states find the arm to 2 cm."""
     flight = rigid_flight
     wrong = (np.asarray(flight.truth.lever_arm_m) + [0.7, -0.8, 0.5]).tolist()
     _, paper, k = _align(flight, lever_arm_m=wrong)
-    out, arm, _ = _align(flight, lever_arm_m=wrong, estimate_lever_arm=True)
+    out, arm, _ = _align(flight, lever_arm_m=wrong, estimate_lever_arm=True, model=model)
     r, r_sd = out[k].extra["lever_arm_m"]
     err = r - flight.truth.lever_arm_m
     assert np.abs(err).max() < 0.02 and np.all(np.abs(err) < 3 * r_sd)
@@ -385,7 +400,8 @@ def test_lever_arm_states_correct_a_roughly_known_lever_arm(rigid_flight):
     assert _max(arm.gyro_bias_flu[k], DEG_H) < 0.2
 
 
-def test_all_options_together_on_a_flight_with_every_installation_effect():
+@pytest.mark.parametrize("model", ["flex21", "full21"])
+def test_all_options_together_on_a_flight_with_every_installation_effect(model):
     """flex21 + delay + lever arm against mounting, flexure, 30 ms latency and a lever arm
     wrong by (0.5, 0.5, -0.3) m at once, none of them known to the aligner."""
     flight = _flight({"flexure": {"sigma_deg": [0.05, 0.03, 0.01]}, "master_latency_s": 0.03})
@@ -393,7 +409,7 @@ def test_all_options_together_on_a_flight_with_every_installation_effect():
     unknown = {"mounting_rpy_deg": [0.0, 0.0, 0.0], "lever_arm_m": wrong,
                "master_latency_s": 0.0}
     _, paper, k = _align(flight, **unknown)
-    out, e, _ = _align(flight, model="flex21", estimate_delay=True, estimate_lever_arm=True,
+    out, e, _ = _align(flight, model=model, estimate_delay=True, estimate_lever_arm=True,
                        **unknown)
     x = out[k].extra
     assert abs(x["master_latency_s"][0] - 0.03) < 0.003
@@ -425,3 +441,71 @@ def test_delay_estimate_does_not_depend_on_how_the_streams_interleave(rigid_flig
     for x, y in zip(a, b):
         assert x.t == y.t and x.extra["master_latency_s"] == y.extra["master_latency_s"]
         np.testing.assert_array_equal(x.phi_enu, y.phi_enu)
+
+
+# ---------------------------------------------------------------- the full model (full15 / full21)
+
+BANKED_MOUNT_RPY_DEG = [0.8, -0.6, 1.0]
+BANKED_ACCEL_BIAS_MG = [0.1, -0.1, 0.2]
+
+
+@pytest.fixture(scope="module")
+def banked_flight():
+    """The short flight (exact master, banked turns) with the slave mounted up to 1 deg per axis
+    off and its accelerometer biases fixed at BANKED_ACCEL_BIAS_MG (0.2 mg on z)."""
+    sc = load_scenario("short")
+    sc["master_nav"] = "truth"
+    sc["mounting_rpy_deg"] = BANKED_MOUNT_RPY_DEG
+    sc["imu"]["slave"].update(sampling="fixed", accel_bias_mg=BANKED_ACCEL_BIAS_MG,
+                              gyro_bias_deg_h=[1.2, -1.2, 1.2])
+    return simulate(sc, group=1)
+
+
+def test_full15_estimates_a_degree_of_mounting_and_the_z_accelerometer_bias(banked_flight):
+    """Told a zero mounting, the paper's model reads the 1 deg mounting as misalignment and
+    drift and has no z accelerometer bias at all; full15 finds the mounting to a small fraction
+    of an arcmin and the z bias from the matched vertical velocity, which mount15 cannot."""
+    flight = banked_flight
+    roll = Rotation.from_quat(flight.truth.q_flu_enu).as_euler("ZYX")[:, 2]
+    assert np.abs(roll).max() > 20.0 * DEG                    # banked turns
+    mu_true = att.rotvec_from_dcm(flight.truth.C_mount_flu)
+    assert _max(mu_true, DEG) > 0.9
+    unknown = {"mounting_rpy_deg": [0.0, 0.0, 0.0]}
+    o_paper, paper, k = _align(flight, **unknown)
+    o_mount, _, _ = _align(flight, model="mount15", **unknown)
+    out, full, _ = _align(flight, model="full15", **unknown)
+    assert _max(paper.attitude_enu[k], ARCMIN) > 10.0
+    assert _max(paper.gyro_bias_flu[k], DEG_H) > 5.0
+    mu, mu_sd = out[k].extra["mounting_rad_flu"]
+    assert _max(mu - mu_true, ARCMIN) < 0.2 and np.all(np.abs(mu - mu_true) < 3 * mu_sd)
+    assert _max(full.attitude_enu[k], ARCMIN) < 0.1
+    assert _max(full.gyro_bias_flu[k], DEG_H) < 0.2
+    bz_true = flight.truth.accel_bias_flu[2]
+    bz, bz_sd = out[k].accel_bias_flu[2], out[k].accel_bias_std_flu[2]
+    assert abs(bz - bz_true) < 0.02 * MG and abs(bz - bz_true) < 3 * bz_sd < 0.05 * MG
+    assert _max(out[k].accel_bias_flu[:2] - flight.truth.accel_bias_flu[:2], MG) < 0.02
+    for o in (o_paper[k], o_mount[k]):                          # not in their state
+        assert o.accel_bias_flu[2] == 0.0 and o.accel_bias_std_flu[2] == 0.0
+
+
+def test_full15_vertical_channel_is_its_own_while_aligning_and_held_after(banked_flight):
+    """full15 integrates the slave's vertical velocity and matches it: the error stays within
+    centimetres per second of the truth without being copied from the master (paper12 copies
+    it, lever arm included, at every update); free-inertial navigation holds the height."""
+    flight = banked_flight
+    t_end = flight.slave.t[0] + flight.truth.align_duration_s
+    unknown = {"mounting_rpy_deg": [0.0, 0.0, 0.0]}
+    out, full, _ = _align(flight, model="full15", **unknown)
+    o_paper, _, _ = _align(flight, **unknown)
+    free = np.array([o.state == AlignmentState.FREE_INERTIAL for o in out])
+    aligning = (full.t > flight.slave.t[0] + 5.0) & ~free
+    assert full.t[aligning][-1] > t_end - 0.2
+    dvu = full.velocity_enu[aligning, 2]
+    assert np.abs(dvu).max() < 0.02 and np.abs(dvu).max() > 1e-4
+    # The paper's slave takes the master's vertical velocity, the full model's differs from it.
+    v_paper = np.array([o.nav.v_enu[2] for o in o_paper])[aligning]
+    v_full = np.array([o.nav.v_enu[2] for o in out])[aligning]
+    assert np.abs(v_full - v_paper).max() > 1e-4
+    assert free.sum() > 100
+    assert all(o.nav.v_enu[2] == 0.0 for o in np.array(out)[free])
+    assert len({o.nav.h for o in np.array(out)[free]}) == 1
