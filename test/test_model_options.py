@@ -480,10 +480,9 @@ def test_full15_estimates_a_degree_of_mounting_and_the_z_accelerometer_bias(bank
     assert _max(mu - mu_true, ARCMIN) < 0.2 and np.all(np.abs(mu - mu_true) < 3 * mu_sd)
     assert _max(full.attitude_enu[k], ARCMIN) < 0.1
     assert _max(full.gyro_bias_flu[k], DEG_H) < 0.2
-    bz_true = flight.truth.accel_bias_flu[2]
-    bz, bz_sd = out[k].accel_bias_flu[2], out[k].accel_bias_std_flu[2]
-    assert abs(bz - bz_true) < 0.02 * MG and abs(bz - bz_true) < 3 * bz_sd < 0.05 * MG
-    assert _max(out[k].accel_bias_flu[:2] - flight.truth.accel_bias_flu[:2], MG) < 0.02
+    bz_err, bz_sd = full.accel_bias_flu[k, 2], out[k].accel_bias_std_flu[2]
+    assert abs(bz_err) < 0.02 * MG and abs(bz_err) < 3 * bz_sd < 0.05 * MG
+    assert _max(full.accel_bias_flu[k, :2], MG) < 0.02
     for o in (o_paper[k], o_mount[k]):                          # not in their state
         assert o.accel_bias_flu[2] == 0.0 and o.accel_bias_std_flu[2] == 0.0
 

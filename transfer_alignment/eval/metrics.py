@@ -68,7 +68,8 @@ def run_errors(outputs: list[AlignmentOutput], truth) -> RunErrors:
         truth)
     gyro = np.array([o.gyro_bias_flu for o in outputs]) - np.asarray(truth.gyro_bias_flu)
     accel = np.array([o.accel_bias_flu for o in outputs]) - np.asarray(truth.accel_bias_flu)
-    accel[:, 2] = 0.0  # the model does not estimate the vertical accelerometer
+    # The paper's core does not estimate the vertical accelerometer (its std is 0): no error.
+    accel[np.array([o.accel_bias_std_flu[2] for o in outputs]) == 0.0, 2] = 0.0
     return RunErrors(t, attitude, velocity, position, gyro, accel,
                      np.array([o.state.value for o in outputs]))
 
