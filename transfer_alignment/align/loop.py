@@ -9,10 +9,12 @@ can so run side by side on one synchronised stream; the loop owns no state machi
 or verdict (align/machine.py, align/aligner.py).
 
 Frames: slave IMU samples arrive in FLU (the average over the interval ending at the stamp),
-the strapdown and the filter states run in RFU body axes (``x[0:2]`` latitude and longitude
-error rad, ``x[2:4]`` east and north velocity error m/s, ``x[4:7]`` misalignment phi rad
-(ENU), ``x[7:9]`` accelerometer bias m/s^2, ``x[9:12]`` gyro drift rad/s, then the extra
-states of model/augmented.py), the outputs are FLU again.
+the strapdown and the filter states run in RFU body axes (the paper's core: ``x[0:2]``
+latitude and longitude error rad, ``x[2:4]`` east and north velocity error m/s, ``x[4:7]``
+misalignment phi rad (ENU), ``x[7:9]`` accelerometer bias m/s^2, ``x[9:12]`` gyro drift rad/s;
+the full core of full15 / full21 in its own order, no position; every block found through the
+:class:`~transfer_alignment.model.augmented.Layout`, then the extra states of
+model/augmented.py), the outputs are FLU again.
 """
 from __future__ import annotations
 
@@ -24,7 +26,6 @@ from scipy.spatial.transform import Rotation
 
 from transfer_alignment.filters import make_filter
 from transfer_alignment.model import augmented as aug
-from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
@@ -103,12 +104,6 @@ def process_noise(p: dict) -> np.ndarray:
     return np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
 
 
-def measurement_noise(p: dict) -> np.ndarray:
-    """R of ``[V_s - V_m (east, north), yaw, pitch, roll]``, (m/s)^2 and rad^2."""
-    sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
-    return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
-
-
 class Epoch(NamedTuple):
     """What one :meth:`ErrorStateLoop.epoch` did."""
     #: (counter, reason) when the loop failed (the caller reports FAILED and restarts).
@@ -156,7 +151,7 @@ class ErrorStateLoop:
         self.last_diag = None
         self.free_inertial = False
         #: innovation of the latest update (zero before the first), filter units.
-        self.innovation = np.zeros(em.N_MEAS)
+        self.innovation = np.zeros(L.n_meas)
         self._consistency = Consistency()
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
@@ -165,7 +160,7 @@ class ErrorStateLoop:
         C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
         gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
-        self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
+        self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
         self._S = aug.scale(L, state_scale(lat, h))
         sigma, beta = flexure_rfu(p)
         std = aug.initial_std(L, initial_std_si(p, lat), p["init_mounting_std_deg"] * DEG,
@@ -232,9 +227,9 @@ class ErrorStateLoop:
             L = self.layout
             p = self.params
             sigma, beta = flexure_rfu(p)
-            F = aug.system_matrix(L, em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C),
-                                  beta)
-            G, Qc = aug.noise(L, em.noise_input_matrix(C), process_noise(p), sigma, beta,
+            F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
+                                                            f_enu, C), beta)
+            G, Qc = aug.noise(L, aug.core_noise_input(L, C), process_noise(p), sigma, beta,
                               p["delay_random_walk_ms_rt_s"] * 1e-3)
             Phi, Qd = aug.discretise(L, F, G, Qc, T)
             S = self._S
@@ -272,12 +267,12 @@ class ErrorStateLoop:
         gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
         gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
                       else self._C_mount_flu @ gyro_s_flu)
-        v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
+        v_ref, lat_ref, lon_ref, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).
-        z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                              p["attitude_measurement"])
         L = self.layout
+        z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                    p["attitude_measurement"])
         if L.extra:
             v_dot = omega = None
             if L.delay is not None:
@@ -287,11 +282,15 @@ class ErrorStateLoop:
             H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
                                        att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
-            diag = self.filter.update(z, H / self._S[None, :], measurement_noise(p))
+            diag = self.filter.update(z, H / self._S[None, :], aug.measurement_noise(
+                L, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG))
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
         self.last_diag = diag
-        sins.set_vertical(h_ref, float(v_ref[2]))
+        if L.position is None:
+            sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
+        else:
+            sins.set_vertical(h_ref, float(v_ref[2]))
         failure = self._health() or self._consistency.check(t, diag, p)
         if failure:
             return failure
@@ -303,19 +302,19 @@ class ErrorStateLoop:
 
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
-        x = self.x_si()
+        x, L = self.x_si(), self.layout
         sins = self.sins
-        sins.correct_attitude(x[4:7])
-        self._R_applied = att.dcm_from_rotvec(x[4:7]) @ self._R_applied
-        v = sins.v_enu.copy()
-        v[:2] -= x[2:4]
-        sins.set_velocity(v)
-        sins.set_position(sins.lat - x[0], sins.lon - x[1], sins.h)
-        for i in range(2):
-            self._accel_comp_rfu[i] += float(x[7 + i])
+        phi = x[L.attitude]
+        sins.correct_attitude(phi)
+        self._R_applied = att.dcm_from_rotvec(phi) @ self._R_applied
+        sins.set_velocity(sins.v_enu - L.vec3(x, "velocity"))
+        if L.position is not None:
+            sins.set_position(sins.lat - x[L.position.start], sins.lon - x[L.position.start + 1],
+                              sins.h)
+        accel, gyro = L.vec3(x, "accel_bias"), x[L.gyro_drift]
         for i in range(3):
-            self._gyro_comp_rfu[i] += float(x[9 + i])
-        L = self.layout
+            self._accel_comp_rfu[i] += float(accel[i])
+            self._gyro_comp_rfu[i] += float(gyro[i])
         if L.mounting is not None:
             self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
                 att.rfu_to_flu(x[L.mounting]))
@@ -331,6 +330,7 @@ class ErrorStateLoop:
         if self.params["correction"] == "open_loop":
             self._feed_back()
         self.free_inertial = True
+        self.sins.vertical = "hold"
         self.sins.set_vertical(self.sins.h, 0.0)
 
     def restore_healthy(self) -> bool:
@@ -374,7 +374,8 @@ class ErrorStateLoop:
         if mode == "identity":
             return 1.0 / self._S
         w = np.ones(self.layout.n) if mode == "engineering" else 1.0 / np.sqrt(np.diag(self._P0))
-        w[:2] = 0.0
+        if self.layout.position is not None:
+            w[self.layout.position] = 0.0
         return w
 
     def set_params(self, params: dict) -> None:
@@ -392,30 +393,29 @@ class ErrorStateLoop:
         """The output at slave stamp ``t`` (the latest epoch's): the slave navigation
         (corrected by the states with ``open_loop``), the estimates in FLU and their stds
         ``sd`` (:meth:`std_si`), with the caller's state, reason, diagnostics and verdict."""
-        sins = self.sins
+        sins, L = self.sins, self.layout
         free = self.free_inertial
-        x = self.x_si() if not free else np.zeros(self.layout.n)
+        x = self.x_si() if not free else np.zeros(L.n)
         open_loop = self.params["correction"] == "open_loop"
         C_s, v_s = sins.C_b_n, sins.v_enu
         lat, lon = sins.lat, sins.lon
         if open_loop:
             # The strapdown solution corrected by the current states (identity after feedback).
             xs = self.x_si()
-            v_s = np.array(v_s, dtype=float)
-            v_s[:2] -= xs[2:4]
-            C_s = att.correct_dcm(C_s, xs[4:7])
-            if not free:
-                lat, lon = lat - x[0], lon - x[1]
-        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[4:7]) @ self._R_applied)
-        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[9:12]
-        accel_rfu = np.array([self._accel_comp_rfu[0] + x[7], self._accel_comp_rfu[1] + x[8], 0.0])
+            v_s = np.array(v_s, dtype=float) - L.vec3(xs, "velocity")
+            C_s = att.correct_dcm(C_s, xs[L.attitude])
+            if not free and L.position is not None:
+                lat, lon = lat - x[L.position.start], lon - x[L.position.start + 1]
+        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
+        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[L.gyro_drift]
+        accel_rfu = np.asarray(self._accel_comp_rfu) + L.vec3(x, "accel_bias")
         nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
                           sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
         return AlignmentOutput(
             t=t, state=state, phi_enu=phi,
             gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
-            phi_std=sd[4:7], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[9:12])),
-            accel_bias_std_flu=np.abs(att.rfu_to_flu(np.array([sd[7], sd[8], 0.0]))),
+            phi_std=sd[L.attitude], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
+            accel_bias_std_flu=np.abs(att.rfu_to_flu(L.vec3(sd, "accel_bias"))),
             xi=self.xi, innovation=self.innovation, nav=nav, reason=reason,
             diagnostics=diagnostics, extra=self._extra(x, sd),
             quality=verdict.quality, advice=verdict.advice)
