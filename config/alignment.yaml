@@ -31,7 +31,7 @@
     # lower bound of the adaptive xi (in the units L gives; a bound above sqrt(lambda_max) of
     # Eq. 51 holds xi where the H-infinity term is negligible).
     # Range (0, 1e+12]. Live: may change while running.
-    xi_min: 1.0e-06
+    xi_min: 0.5
     # upper bound of the adaptive xi.
     # Range (0, 1e+12]. Live: may change while running.
     xi_max: 1000.0
@@ -50,7 +50,7 @@
     # adaptive filter only: sage_husa estimates the diagonal of R from the innovations (fading
     # memory, gated, floor at the nominal R); none uses the nominal R (the paper).
     # One of: sage_husa | none. Fixed after start-up.
-    noise_adaptation: sage_husa
+    noise_adaptation: none
     # fading memory of the noise estimate, s.
     # Range (0, 1e+06]. Fixed after start-up.
     noise_memory_s: 10.0
@@ -123,8 +123,10 @@
     mounting_rpy_deg: [0.0, 0.0, 0.0]
     # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
     # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
-    # Markov).
-    # One of: paper12 | mount15 | flex21. Fixed after start-up.
+    # Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro drift, 3-axis
+    # accelerometer bias and mounting, no position states (the position follows the master while
+    # aligning); full21: full15 plus the flexure of flex21.
+    # One of: paper12 | mount15 | flex21 | full15 | full21. Fixed after start-up.
     model: paper12
     # add a state for the master's time delay beyond master_latency_s, estimated online (1
     # state).
@@ -133,14 +135,15 @@
     # add states for the error of lever_arm_m, for a roughly known lever arm (3 states).
     # Fixed after start-up.
     estimate_lever_arm: false
-    # initial mounting-misalignment standard deviation per axis (mount15, flex21), deg.
+    # initial mounting-misalignment standard deviation per axis (mount15, flex21, full15,
+    # full21), deg.
     # Range (0, 30]. Fixed after start-up.
     init_mounting_std_deg: 1.0
-    # flexure angle standard deviation per slave body axis (FLU x, y, z; flex21), deg.
+    # flexure angle standard deviation per slave body axis (FLU x, y, z; flex21, full21), deg.
     # Range (0, 10] per element. Live: may change while running.
     flexure_sigma_deg: [0.1, 0.05, 0.02]
-    # flexure bandwidth beta per slave body axis (FLU x, y, z; flex21): theta'' + 2 beta theta'
-    # + beta^2 theta = w, rad/s.
+    # flexure bandwidth beta per slave body axis (FLU x, y, z; flex21, full21): theta'' + 2 beta
+    # theta' + beta^2 theta = w, rad/s.
     # Range (0, 100] per element. Live: may change while running.
     flexure_beta_rad_s: [1.0, 1.0, 1.0]
     # initial standard deviation of the master delay beyond master_latency_s (estimate_delay),

@@ -26,7 +26,11 @@ After ``align_duration_s`` (if > 0) the filter stops and the slave navigates fre
 the vertical channel is held at the last master height with zero vertical velocity.
 
 Installation states beyond the paper (``model`` mount15 / flex21, ``estimate_delay``,
-``estimate_lever_arm``; layout, F, G, H in model/augmented.py). With ``feedback`` the mounting,
+``estimate_lever_arm``; layout, F, G, H in model/augmented.py). ``model`` full15 / full21 put
+them on the full navigation-error core (model/full_model.py: 3-axis velocity and accelerometer
+bias, no position): the vertical velocity is matched and integrated by the slave while
+aligning, and the slave's position follows the master at every update (model/augmented.py,
+vertical channel). With ``feedback`` the mounting,
 delay and lever-arm estimates update the nominal values the measurement uses (the mounting
 ``C_mount``, the time at which the master is read, the lever arm) and are zeroed, like the
 paper's states; the flexure, a zero-mean process, always stays in the state. With ``open_loop``
@@ -92,8 +96,6 @@ import math
 from typing import Iterable
 
 import numpy as np
-
-from transfer_alignment.model import error_model as em
 
 from . import params as P
 from .events import EventLog
@@ -363,11 +365,11 @@ class Aligner:
         if ep.coasted:
             machine.coasted(t, self._pairing.coast_reason(tm, blocked))
         elif m is not None and ep.failure is None:
-            machine.updated(t, loop.std_si(), p)
+            machine.updated(t, loop.std_si(), loop.layout, p)
         if ep.failure:
             return self._fail(t, *ep.failure)
         if ep.f_enu is not None:
-            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, em.N_MEAS)
+            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, loop.layout.n_meas)
             if p["align_duration_s"] > 0.0 and t - loop.t_start >= p["align_duration_s"]:
                 loop.end_alignment()
                 machine.free_inertial()
@@ -402,4 +404,4 @@ class Aligner:
         loop, machine = self.loop, self._machine
         sd = loop.std_si()
         return loop.output(t, machine.state, machine.reason, self.diagnostics(),
-                           machine.verdict(sd, self.params), sd)
+                           machine.verdict(sd, loop.layout, self.params), sd)

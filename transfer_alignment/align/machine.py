@@ -12,6 +12,13 @@ from .units import ARCMIN, DEG_H
 from .verdict import Verdict, VerdictMonitor
 
 
+def _criteria(sd: np.ndarray, layout) -> tuple[float, float, float]:
+    """Level and yaw misalignment and largest gyro drift standard deviations (rad, rad, rad/s)
+    from ``sd`` (SI, the states of ``layout``, model/augmented.py)."""
+    sd_phi = sd[layout.attitude]
+    return max(sd_phi[0], sd_phi[1]), sd_phi[2], max(sd[layout.gyro_drift])
+
+
 class AlignmentMachine:
     """:attr:`state` and :attr:`reason` of one alignment; :meth:`restart` starts it over."""
 
@@ -42,13 +49,15 @@ class AlignmentMachine:
         self.reason = reason
         self.log.count("epochs_coasted")
 
-    def updated(self, t: float, sd: np.ndarray, p: dict) -> None:
+    def updated(self, t: float, sd: np.ndarray, layout, p: dict) -> None:
         """After an update at ``t`` (s) with the standard deviations ``sd`` (SI, the loop's
-        states): ALIGNING -> ALIGNED when the misalignment and gyro drift stay below their
-        thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
-        ok = (max(sd[4], sd[5]) < p["aligned_level_std_arcmin"] * ARCMIN
-              and sd[6] < p["aligned_yaw_std_arcmin"] * ARCMIN
-              and max(sd[9:12]) < p["aligned_gyro_std_deg_h"] * DEG_H)
+        states, laid out by ``layout``): ALIGNING -> ALIGNED when the misalignment and gyro
+        drift stay below their thresholds for ``aligned_hold_s``; back to ALIGNING when they
+        do not."""
+        level, yaw, gyro = _criteria(sd, layout)
+        ok = (level < p["aligned_level_std_arcmin"] * ARCMIN
+              and yaw < p["aligned_yaw_std_arcmin"] * ARCMIN
+              and gyro < p["aligned_gyro_std_deg_h"] * DEG_H)
         if not ok:
             self._aligned_since = None
             self.state = AlignmentState.ALIGNING
@@ -71,9 +80,11 @@ class AlignmentMachine:
     def failed(self, reason: str) -> None:
         self.state, self.reason = AlignmentState.FAILED, reason
 
-    def verdict(self, sd: np.ndarray, p: dict) -> Verdict:
-        """The verdict from the standard deviations ``sd`` (SI); kept once free-inertial."""
+    def verdict(self, sd: np.ndarray, layout, p: dict) -> Verdict:
+        """The verdict from the standard deviations ``sd`` (SI, laid out by ``layout``); kept
+        once free-inertial."""
         if self.state != AlignmentState.FREE_INERTIAL or self._last_verdict is None:
-            self._last_verdict = self._verdict.verdict(
-                max(sd[4], sd[5]) / ARCMIN, sd[6] / ARCMIN, max(sd[9:12]) / DEG_H, p)
+            level, yaw, gyro = _criteria(sd, layout)
+            self._last_verdict = self._verdict.verdict(level / ARCMIN, yaw / ARCMIN,
+                                                       gyro / DEG_H, p)
         return self._last_verdict

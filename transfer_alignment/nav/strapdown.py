@@ -340,6 +340,17 @@ class Strapdown:
         s[_LAT], s[_LON], s[_H] = float(lat), float(lon), float(h)
         s[_RMH] = earth.radii(s[_LAT])[0] + s[_H]
 
+    @property
+    def vertical(self) -> str:
+        """The vertical channel: ``"hold"`` or ``"free"`` (class docstring); settable."""
+        return "free" if self._s[_FREE] else "hold"
+
+    @vertical.setter
+    def vertical(self, mode: str) -> None:
+        if mode not in ("hold", "free"):
+            raise ValueError(f"vertical must be 'hold' or 'free', not {mode!r}")
+        self._s[_FREE] = 1.0 if mode == "free" else 0.0
+
     def set_vertical(self, h: float, v_up: float) -> None:
         """Set height (m) and vertical velocity (m/s), the held values in ``"hold"`` mode."""
         s = self._s
