@@ -94,6 +94,7 @@ from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
+from transfer_alignment.nav.sampling import IntervalMeans, value_at
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
@@ -623,19 +624,21 @@ class Aligner:
                 break
         return outs
 
-    def _master_gyro_at(self, t: float) -> tuple[float, float, float] | None:
-        """Master body rate (FLU rad/s) over the master IMU interval that holds master time
-        ``t`` (s): the first sample valid at or after ``t`` (a rate sample is the mean over the
-        interval before its stamp), unless it is more than ``master_timeout_s`` later (a gap);
-        None without one (no master IMU, stale, or a gap)."""
-        later = None
-        for t_k, g in reversed(self._master_gyro):
-            if t_k < t:
-                break
-            later = (t_k, g)
-        if later is None or later[0] - t > self.params["master_timeout_s"]:
+    def _master_gyro_at(self, t: float):
+        """Master body rate (FLU rad/s) at master time ``t`` (s) and its rate of change
+        (rad/s^2), read from the master IMU samples as ``master_imu_sampling`` declares them
+        (nav/sampling.py value_at), unless the first sample at or after ``t`` is more than
+        ``master_timeout_s`` later (a gap); None without one (no master IMU, stale, or a gap)."""
+        hist = self._master_gyro
+        if not hist or hist[-1][0] < t:
             return None
-        return later[1]
+        i = len(hist) - 1
+        while i > 0 and hist[i - 1][0] >= t:
+            i -= 1
+        if hist[i][0] - t > self.params["master_timeout_s"]:
+            return None
+        return value_at([hist[j] for j in range(max(i - 2, 0), i + 1)], t,
+                        self.params["master_imu_sampling"])
 
     def _initialise(self, s: ImuSample, m: MasterAt) -> None:
         """Start the slave strapdown from the master at the slave stamp."""
@@ -647,6 +650,8 @@ class Aligner:
         gyro_m_flu = self._mounting_flu() @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
+        self._slave_means = IntervalMeans(p["slave_imu_sampling"])
+        self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         L = self._layout
         self._S = aug.scale(L, self._state_scale(lat, h))
         sigma, beta = self._flexure_rfu()
@@ -785,7 +790,8 @@ class Aligner:
                         "sample intervals) bridged by one step", s.t)
         else:
             self._dt_mean = mean + 0.05 * (dt - mean)
-        g, a = s.gyro_flu, s.accel_flu
+        g, a = self._slave_means.mean(s.t, s.gyro_flu, s.accel_flu)
+        self._last_dt = dt
         gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
         # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
         gyro = (-g[1] - gc[0], g[0] - gc[1], g[2] - gc[2])
@@ -962,8 +968,14 @@ class Aligner:
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
         gyro_m = self._master_gyro_at(t + self._delay_s)
-        gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
-                      else self._mounting_flu() @ gyro_s_flu)
+        gyro_s_m_flu = self._mounting_flu() @ gyro_s_flu
+        gyro_m_flu = np.array(gyro_m[0]) if gyro_m is not None else gyro_s_m_flu
+        # The slave's latest mean against the master at its interval's midpoint (verdict).
+        mid = self._master_gyro_at(t + self._delay_s - 0.5 * self._last_dt)
+        hist = self._master_gyro
+        if mid is not None and len(hist) > 1:
+            self._verdict.add_rates(gyro_s_m_flu - mid[0], mid[1], self._last_dt,
+                                    hist[-1][0] - hist[-2][0])
         v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._mounting_flu())
         # The states describe the strapdown as it runs (corrected by feedback or not).

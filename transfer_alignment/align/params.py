@@ -155,6 +155,13 @@ PARAMETERS: tuple[Param, ...] = (
     Param("mounting_rpy_deg", [0.0, 0.0, 0.0], "float[3]", "known nominal rotation of the slave "
           "body relative to the master body (roll, pitch, yaw about the master FLU axes, deg)",
           -180.0, 180.0),
+    Param("slave_imu_sampling", "instantaneous", "str", "what a slave/imu sample means: "
+          "instantaneous (the value at the stamp, REP-145 drivers) or mean (the average over "
+          "the interval ending at the stamp, increments / interval)",
+          choices=("instantaneous", "mean")),
+    Param("master_imu_sampling", "instantaneous", "str", "what a master/imu sample means "
+          "(the rate of the lever-arm term): instantaneous or mean, as slave_imu_sampling",
+          choices=("instantaneous", "mean")),
     # --- installation states beyond the paper (model/augmented.py) -------------------------
     Param("model", "paper12", "str", "error model: the paper's 12 states; mount15 adds 3 "
           "mounting-misalignment angles (slave body axes); flex21 adds those and a wing-flexure "

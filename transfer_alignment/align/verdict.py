@@ -17,6 +17,17 @@ four scores, each in [0, 1], and the quality index is their minimum:
   removed by the level frame), against ``HORIZONTAL_ACCEL_M_S2``.
 
 ``advice`` names what is missing, in the order a crew can act on it.
+
+It also watches the slave's timing against the master's: the slave's compensated rate (its
+latest interval mean, in master axes) minus the master's at that interval's midpoint is
+``tau * dw/dt`` when the slave leads the master by ``tau``. Every epoch with a master rate
+change beyond ``RATE_CHANGE_RAD_S2`` gives one ``tau`` (the difference projected on the
+change), and their median (robust to vibration and flexure) is the lead. A wrong declaration
+shifts a stream by half its sample interval: instantaneous slave samples declared as means lead
+by half a slave sample (means declared instantaneous lag by it), instantaneous master samples
+declared as means make the slave lag by half a master sample (and the reverse lead). Once the
+median is beyond a quarter of a slave sample and three of its standard errors, the advice names
+the declaration (or both) whose shift is nearest, or asks to check the stamps.
 """
 from __future__ import annotations
 
@@ -30,6 +41,10 @@ HEADING_CHANGE_DEG = 30.0
 HORIZONTAL_ACCEL_M_S2 = 1.0
 #: Window of the innovation consistency check, s.
 WINDOW_S = 10.0
+#: Master rate changes from which the slave's timing is measured, rad/s^2.
+RATE_CHANGE_RAD_S2 = 0.02
+#: Epochs needed (and kept, the latest) for the timing measurement.
+TIMING_MIN, TIMING_MAX = 100, 3000
 
 
 @dataclass(frozen=True)
@@ -43,6 +58,8 @@ class Verdict:
     heading: float
     acceleration: float
     advice: str
+    #: how much the slave's rates lead the master's (s, nan until measured; module docstring).
+    slave_lead_s: float = math.nan
 
 
 class VerdictMonitor:
@@ -57,6 +74,27 @@ class VerdictMonitor:
         self._yaw_min = self._yaw_max = 0.0
         self._accel_max = 0.0
         self._nis: deque[tuple[float, float, int]] = deque()
+        self._leads: deque[float] = deque(maxlen=TIMING_MAX)
+        self._dt_slave = self._dt_master = math.nan
+
+    def add_rates(self, d_rate, master_rate_change, dt_slave: float, dt_master: float) -> None:
+        """One epoch's slave rate minus master rate (rad/s, master axes), the master's rate of
+        change (rad/s^2) and the slave's and master's IMU sample intervals (s)."""
+        d2 = sum(c * c for c in master_rate_change)
+        self._dt_slave, self._dt_master = dt_slave, dt_master
+        if d2 > RATE_CHANGE_RAD_S2 ** 2:
+            self._leads.append(sum(a * b for a, b in zip(d_rate, master_rate_change)) / d2)
+
+    def slave_lead(self) -> tuple[float, float]:
+        """(median lead of the slave's rates over the master's, its standard error), s; nan
+        before ``TIMING_MIN`` epochs."""
+        n = len(self._leads)
+        if n < TIMING_MIN:
+            return math.nan, math.nan
+        v = sorted(self._leads)
+        med = v[n // 2]
+        mad = sorted(abs(x - med) for x in v)[n // 2]
+        return med, 1.253 * 1.4826 * mad / math.sqrt(n)
 
     def add(self, t: float, yaw_rad: float, f_enu, nis: float, m: int) -> None:
         """One epoch: slave yaw (rad), specific force in ENU (m/s^2), the update's normalised
@@ -108,5 +146,31 @@ class VerdictMonitor:
             names = ("level attitude", "azimuth", "gyro drift")
             worst = names[min(range(3), key=lambda i: ratios[i])]
             advice.append(f"{worst} not converged yet")
+        lead, se = self.slave_lead()
+        if abs(lead) > max(0.25 * self._dt_slave, 3.0 * se):
+            advice.append(self._timing_advice(lead, params["slave_imu_sampling"],
+                                              params["master_imu_sampling"]))
         quality = min(convergence, consistency, heading, acceleration)
-        return Verdict(quality, convergence, consistency, heading, acceleration, "; ".join(advice))
+        return Verdict(quality, convergence, consistency, heading, acceleration, "; ".join(advice),
+                       lead)
+
+    def _timing_advice(self, lead: float, slave: str, master: str) -> str:
+        """The advice for a slave lead (s) under the declared samplings."""
+        hs, hm = 0.5 * self._dt_slave, 0.5 * self._dt_master
+        other = {"mean": "instantaneous", "instantaneous": "mean"}
+        looks = {"mean": "instantaneous", "instantaneous": "like interval means"}
+        fix_s = (hs if slave == "mean" else -hs,
+                 f"slave IMU samples look {looks[slave]}: set slave_imu_sampling to "
+                 f"{other[slave]}")
+        fix_m = (-hm if master == "mean" else hm,
+                 f"master IMU samples look {looks[master]}: set master_imu_sampling to "
+                 f"{other[master]}")
+        candidates = [fix_s, fix_m] if math.isfinite(hm) else [fix_s]
+        if len(candidates) == 2:
+            candidates.append((fix_s[0] + fix_m[0], f"{fix_s[1]}; {fix_m[1]}"))
+        shift, text = min(candidates, key=lambda c: abs(lead - c[0]))
+        seen = (f"slave rates {'lead' if lead > 0 else 'lag'} the master's by "
+                f"{abs(lead) * 1e3:.1f} ms")
+        if abs(lead - shift) < 0.5 * abs(shift):
+            return f"{text} ({seen})"
+        return f"{seen}: check the IMU stamps (time of validity) and master_latency_s"

@@ -37,8 +37,10 @@ def load_params(params_file: str | None, overrides: dict) -> dict:
 
 def installation_params(truth) -> dict:
     """What a calibrated installation knows of a simulated flight, as aligner parameters:
-    lever arm, nominal mounting and master latency."""
+    lever arm, nominal mounting, master latency and what its IMU samples are."""
     return {"lever_arm_m": np.asarray(truth.lever_arm_m, float).tolist(),
+            "slave_imu_sampling": truth.slave_imu_output,
+            "master_imu_sampling": truth.master_imu_output,
             "mounting_rpy_deg": np.degrees(truth.mounting_rpy_rad).tolist(),
             "master_latency_s": float(truth.master_latency_s),
             "align_duration_s": float(truth.align_duration_s)}

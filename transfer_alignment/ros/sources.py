@@ -93,8 +93,10 @@ class Source(ABC):
 # ---------------------------------------------------------------------------- sim
 def flight_geometry_params(truth) -> dict[str, Any]:
     """The aligner parameters a fair run of a simulated flight needs from its truth: lever arm
-    (m, master FLU), nominal mounting (deg) and master latency (s)."""
+    (m, master FLU), nominal mounting (deg), master latency (s) and what the IMU samples are."""
     return {"lever_arm_m": [float(v) for v in truth.lever_arm_m],
+            "slave_imu_sampling": truth.slave_imu_output,
+            "master_imu_sampling": truth.master_imu_output,
             "mounting_rpy_deg": [math.degrees(float(v)) for v in truth.mounting_rpy_rad],
             "master_latency_s": float(truth.master_latency_s)}
 

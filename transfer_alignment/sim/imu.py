@@ -1,6 +1,9 @@
 """IMU outputs: stamps, exact rate samples of the true motion and the sensor error model.
 
-A rate sample at stamp ``t_k`` is the average over ``(t_{k-1}, t_k]`` (the house convention): the
+An IMU outputs either rate samples (``mean``) or instantaneous samples (``instantaneous``, the
+true rate and specific force at the stamp, with the same errors), :data:`OUTPUTS`, the
+scenario's ``imu.<slave|master>.output``. A rate sample at stamp ``t_k`` is the average over
+``(t_{k-1}, t_k]`` (the aligner's ``*_imu_sampling: mean``): the
 true body rate and specific force of trajectory.py are integrated over each interval by
 4-point Gauss-Legendre quadrature (exact for polynomials of degree 7; the motion is smooth at
 the 5 ms scale) and divided by the interval, so a strapdown fed with error-free samples
@@ -33,6 +36,8 @@ DEG_SQRT_H = math.pi / 180.0 / 60.0
 PPM = 1e-6
 
 _GL_X, _GL_W = np.polynomial.legendre.leggauss(4)
+#: What an IMU sample at a stamp is: the mean over the interval ending there, or the value there.
+OUTPUTS = ("mean", "instantaneous")
 
 
 def make_stamps(n: int, dt: float, jitter_s: float, rng) -> np.ndarray:

@@ -60,6 +60,7 @@ def _imu_block(gyro_deg_h, accel_mg, arw, vrw):
     return {
         "sampling": Field("random_sign", "str",
                           choices=("random_sign", "fixed", "gaussian")),
+        "output": Field("mean", "str", choices=imu.OUTPUTS),
         "gyro_bias_deg_h": Field(gyro_deg_h, "axes", -1e4, 1e4),
         "accel_bias_mg": Field(accel_mg, "axes", -1e3, 1e3),
         "gyro_arw_deg_sqrt_h": Field(arw, "float", 0.0, 100.0),
@@ -355,9 +356,9 @@ def error_free(scenario) -> dict:
 # --- the flight ------------------------------------------------------------------------------
 @dataclass
 class SlaveImu:
-    """The slave IMU as a consumer receives it: stamps ``t`` (N,) s, rate samples ``gyro_flu``
-    (N, 3) rad/s and ``accel_flu`` (N, 3) m/s^2 (averages over the interval ending at the stamp,
-    FLU)."""
+    """The slave IMU as a consumer receives it: stamps ``t`` (N,) s, samples ``gyro_flu``
+    (N, 3) rad/s and ``accel_flu`` (N, 3) m/s^2 (FLU; averages over the interval ending at the
+    stamp or the values at it, as the scenario's ``imu.slave.output`` says)."""
 
     t: np.ndarray
     gyro_flu: np.ndarray
@@ -380,7 +381,8 @@ class NavTrack:
 @dataclass
 class MasterData(NavTrack):
     """The master's navigation solution (valid at ``t``) and its IMU at the navigation rate
-    (``gyro_flu``, ``accel_flu`` (M, 3), averages over the interval ending at ``t``), published
+    (``gyro_flu``, ``accel_flu`` (M, 3), averages over the interval ending at ``t`` or the
+    values at ``t``, as ``imu.master.output`` says), published
     ``latency_s`` late: the consumer sees them stamped ``stamp = t + latency_s``."""
 
     gyro_flu: np.ndarray = None
@@ -404,7 +406,9 @@ class Truth(NavTrack):
     aligner's ``mounting_rpy_deg``; ``C_mount_flu`` slave body -> master body, without
     flexure and vibration); ``lever_arm_m`` (master body FLU); ``master_latency_s``;
     ``align_duration_s``; and at the slave stamps the time-varying parts, None when absent:
-    ``gyro_markov_flu`` (rad/s), ``flexure_flu``, ``vibration_flu`` (rotation vectors, rad).
+    ``gyro_markov_flu`` (rad/s), ``flexure_flu``, ``vibration_flu`` (rotation vectors, rad);
+    what the slave's and master's IMU samples are (``slave_imu_output``,
+    ``master_imu_output``: sim/imu.py OUTPUTS).
     """
 
     master: NavTrack
@@ -418,6 +422,8 @@ class Truth(NavTrack):
     gyro_markov_flu: np.ndarray | None
     flexure_flu: np.ndarray | None
     vibration_flu: np.ndarray | None
+    slave_imu_output: str = "mean"
+    master_imu_output: str = "mean"
 
     @property
     def gyro_bias_flu(self) -> np.ndarray:
@@ -534,7 +540,10 @@ def simulate(scenario, seed: int | None = None, group: int = 0) -> Flight:
         return k.w_ib_b, k.f_b
 
     # Slave IMU and truth at its stamps.
-    gyro, accel = imu.rate_samples(slave_truth, t_s, t_s[0] - dt_s)
+    if sc["imu"]["slave"]["output"] == "instantaneous":
+        gyro, accel = slave_truth(t_s)
+    else:
+        gyro, accel = imu.rate_samples(slave_truth, t_s, t_s[0] - dt_s)
     e_s = imu.draw_errors(sc["imu"]["slave"], cx["slave"] if on else None, rng("slave_errors"))
     gyro_s, accel_s, markov = e_s.apply(t_s, t_s[0] - dt_s, dt_s, _flu(gyro), _flu(accel),
                                         rng("slave_noise"), rng("slave_markov"))
@@ -579,15 +588,24 @@ def simulate(scenario, seed: int | None = None, group: int = 0) -> Flight:
                        np.concatenate([k_m.lon[:1], run.lon[sel]]),
                        np.concatenate([k_m.h[:1], run.h[sel]]))
     latency = cx["master_latency_s"] if on else 0.0
-    master = MasterData(nav.t, nav.q_flu_enu, nav.v_enu, nav.lat, nav.lon, nav.h,
-                        imu.average_groups(t_m, t_m[0] - dt_m, gyro_m, ratio),
-                        imu.average_groups(t_m, t_m[0] - dt_m, accel_m, ratio), latency)
+    gyro_pub = imu.average_groups(t_m, t_m[0] - dt_m, gyro_m, ratio)
+    accel_pub = imu.average_groups(t_m, t_m[0] - dt_m, accel_m, ratio)
+    if sc["imu"]["master"]["output"] == "instantaneous":
+        # The same errors (noise averaged over the interval) on the true values at the stamps.
+        w_t, f_t = (_flu(v) for v in master_truth(t_nav))
+        w_mean, f_mean = (imu.average_groups(t_m, t_m[0] - dt_m, _flu(v), ratio)
+                          for v in (gyro, accel))
+        gyro_pub = gyro_pub + (1.0 + e_m.gyro_scale) * (w_t - w_mean)
+        accel_pub = accel_pub + (1.0 + e_m.accel_scale) * (f_t - f_mean)
+    master = MasterData(nav.t, nav.q_flu_enu, nav.v_enu, nav.lat, nav.lon, nav.h, gyro_pub,
+                        accel_pub, latency)
 
     truth = Truth(t_s, _quat_flu(k_s.C_b_n), k_s.v_enu, k_s.lat, k_s.lon, k_s.h, master_true,
                   e_s, e_m, np.array([roll, pitch, yaw]), C_mount_flu,
                   np.asarray(sc["lever_arm_m"], float), latency, sc["align_duration_s"],
                   markov, None if flex_a is None else _flu(flex_a),
-                  None if vib_a is None else _flu(vib_a))
+                  None if vib_a is None else _flu(vib_a), sc["imu"]["slave"]["output"],
+                  sc["imu"]["master"]["output"])
     return Flight(sc, seed, int(group), SlaveImu(t_s, gyro_s, accel_s), master, truth)
 
 

@@ -1,0 +1,97 @@
+"""IMU sample timing: what a sample at stamp ``t_k`` means, and the strapdown's input from it.
+
+Two conventions (parameters ``slave_imu_sampling``, ``master_imu_sampling``):
+
+- ``mean``: the angular rate and specific force are the averages over ``(t_{k-1}, t_k]``
+  (increments divided by the interval), the strapdown's own input;
+- ``instantaneous``: the values at ``t_k`` (REP-145 drivers, most MEMS and FOG units).
+
+:class:`IntervalMeans` turns either into the strapdown's input. Instantaneous samples give the
+mean over ``(t_{k-1}, t_k]`` of the quadratic through the samples at ``t_{k-2}, t_{k-1}, t_k``
+(unequal intervals allowed; the trapezoid for the first interval of a run). For equal
+intervals the weights are ``(-1, 8, 5) / 12``: third-order accurate (error ``T^3 w''' / 24`` in
+the mean), centred on the interval (their centroid is its midpoint, so there is no delay) and
+causal, so no sample of delay is added; a cubic through ``t_{k+1}`` would gain one order at the
+cost of a sample of latency on every output, which the flight dynamics (and the 1.3 % / 0.5 %
+amplitude error of the trapezoid / this quadratic at 20 Hz vibration sampled at 200 Hz) do not
+justify. Reading instantaneous samples as means instead shifts the whole motion half a sample
+early.
+
+The strapdown's coning and sculling terms are built from its successive means (exact for rates
+linear across its two intervals, nav/strapdown.py); fed with the means of the polynomial, they are
+the corrections of that polynomial to the strapdown's own order, as for a mean-sampling IMU.
+
+:func:`value_at` reads the rate at an instant from a short history of samples (the lever-arm
+term omega x r): instantaneous samples interpolated linearly between the stamps around it,
+means interpolated (or extrapolated by at most half an interval) between their interval
+midpoints.
+"""
+from __future__ import annotations
+
+MODES = ("mean", "instantaneous")
+
+
+class IntervalMeans:
+    """One IMU stream's samples -> means over the interval ending at each stamp.
+
+    :meth:`start` takes the first sample of a run (it has no interval), :meth:`mean` each later
+    one and returns ``(gyro, accel)`` as tuples, the means over ``(t_prev, t]`` in the units and
+    axes of the input."""
+
+    __slots__ = ("_inst", "_t1", "_y1", "_t0", "_y0")
+
+    def __init__(self, mode: str):
+        if mode not in MODES:
+            raise ValueError(f"IMU sampling must be one of {', '.join(MODES)}, not {mode!r}")
+        self._inst = mode == "instantaneous"
+        self._t1 = self._y1 = self._t0 = self._y0 = None
+
+    def start(self, t: float, gyro, accel) -> None:
+        """Begin a run at sample ``t`` (s); the previous samples are forgotten."""
+        self._t1, self._y1 = float(t), (*gyro, *accel)
+        self._t0 = self._y0 = None
+
+    def mean(self, t: float, gyro, accel):
+        """Means (gyro (3,), accel (3,)) over (t_prev, t] of the sample at ``t`` (s), which
+        must follow the previous one."""
+        if not self._inst:
+            return tuple(gyro), tuple(accel)
+        y2 = (*gyro, *accel)
+        t1, y1 = self._t1, self._y1
+        h = t - t1
+        if self._t0 is None:
+            out = [0.5 * (a + b) for a, b in zip(y1, y2)]
+        else:
+            h1 = t1 - self._t0
+            w0 = -h * h / (6.0 * h1 * (h1 + h))
+            w1 = (h + 3.0 * h1) / (6.0 * h1)
+            w2 = (2.0 * h + 3.0 * h1) / (6.0 * (h + h1))
+            out = [w0 * a + w1 * b + w2 * c for a, b, c in zip(self._y0, y1, y2)]
+        self._t0, self._y0, self._t1, self._y1 = t1, y1, float(t), y2
+        return tuple(out[:3]), tuple(out[3:])
+
+
+def value_at(history, t: float, mode: str):
+    """The value (tuple) at instant ``t`` (s) from ``history``, a sequence of ``(stamp, value)``
+    in stamp order whose last stamp is at or after ``t`` (the sample whose interval holds
+    ``t`` has come), with the slope (per s) used, ``(value, slope)``; too short a history gives the
+    nearest sample and a zero slope."""
+    i = len(history) - 1
+    while i > 0 and history[i - 1][0] >= t:
+        i -= 1
+    # i: the first sample at or after t (its interval holds t).
+    need = 1 if mode == "instantaneous" else 2
+    if i < need:
+        y = history[i][1]
+        return tuple(y), tuple(0.0 for _ in y)
+    if mode == "instantaneous":
+        (t0, y0), (t1, y1) = history[i - 1], history[i]
+    else:
+        # Means belong to their interval midpoints: t lies between the midpoints of intervals
+        # i - 1 and i, or at most half an interval beyond the latter.
+        t0 = 0.5 * (history[i - 2][0] + history[i - 1][0])
+        t1 = 0.5 * (history[i - 1][0] + history[i][0])
+        y0, y1 = history[i - 1][1], history[i][1]
+    k = 1.0 / (t1 - t0)
+    slope = tuple((b - a) * k for a, b in zip(y0, y1))
+    return tuple(b + s * (t - t1) for b, s in zip(y1, slope)), slope
