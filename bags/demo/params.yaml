@@ -98,6 +98,14 @@
     # about the master FLU axes, deg).
     # Range [-180, 180] per element. Fixed after start-up.
     mounting_rpy_deg: [0.1, -0.2, 0.5]
+    # what a slave/imu sample means: instantaneous (the value at the stamp, REP-145 drivers) or
+    # mean (the average over the interval ending at the stamp, increments / interval).
+    # One of: instantaneous | mean. Fixed after start-up.
+    slave_imu_sampling: mean
+    # what a master/imu sample means (the rate of the lever-arm term): instantaneous or mean, as
+    # slave_imu_sampling.
+    # One of: instantaneous | mean. Fixed after start-up.
+    master_imu_sampling: mean
     # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
     # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
     # Markov).

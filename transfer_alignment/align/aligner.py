@@ -1,19 +1,21 @@
 """The transfer aligner: slave strapdown + 12-state error filter with velocity plus attitude
 matching against an interpolated master (MODEL.md), the same object offline and live.
 
-Data flow per slave IMU sample (FLU rates, the average over the interval ending at the stamp):
-bias compensation ("-CP", Eqs. 20, 22) -> strapdown step (RFU inside) -> every
-``1 / update_rate_hz`` seconds a filter epoch: discretise F over the elapsed interval, predict,
-and, while aligning and the master covers the epoch, form the measurement
+Data flow per slave IMU sample (FLU; instantaneous or interval means, ``slave_imu_sampling``):
+its mean over the interval ending at the stamp (nav/sampling.py) -> bias compensation ("-CP",
+Eqs. 20, 22) -> strapdown step (RFU inside) -> every ``1 / update_rate_hz`` seconds a filter
+epoch: discretise F over the elapsed interval, predict, and, while aligning and the master
+covers the epoch, form the measurement
 ``[V_s - V_m, yaw_s - yaw_m, pitch_s - pitch_m, roll_s - roll_m]`` (slave minus master, lever
 arm and latency compensated) and update the chosen filter.
 
 Time order: slave samples wait in a queue until the master buffer covers their stamp (or the
 master is older than ``master_timeout_s``, then the filter coasts), and, while a master IMU
 stream is coming, until it covers their stamp too (or is older than ``master_timeout_s``); the
-lever-arm term takes the master rate sample whose interval holds the epoch.  So the estimates
-depend only on the stamps and the per-topic order of the messages, never on how the streams
-interleave on arrival: the live node and the offline bag command give the same numbers.
+lever-arm term takes the master rate at the epoch, read as ``master_imu_sampling`` declares
+the samples.  So the estimates depend only on the stamps and the per-topic order of the
+messages, never on how the streams interleave on arrival: the live node and the offline bag
+command give the same numbers.
 
 Corrections ("-CP", the paper's three methods):
 - ``feedback``: after every update the attitude, velocity and position estimates correct the

@@ -51,7 +51,8 @@ class BagTruth(NavTrack):
     simulator's Truth for eval.metrics: slave ``t`` (N,) s (bag time base), ``q_flu_enu``,
     ``v_enu``, ``lat``, ``lon``, ``h``; constant ``gyro_bias_flu`` (rad/s) and ``accel_bias_flu``
     (m/s^2); ``lever_arm_m``, ``mounting_rpy_rad``, ``master_latency_s``,
-    ``align_duration_s``; the ``scenario`` mapping, ``seed`` and ``start_time_ns``."""
+    ``align_duration_s``; the ``scenario`` mapping, ``seed`` and ``start_time_ns``; what the
+    IMU samples are (``slave_imu_output``, ``master_imu_output``, from the scenario)."""
 
     gyro_bias_flu: np.ndarray
     accel_bias_flu: np.ndarray
@@ -62,6 +63,17 @@ class BagTruth(NavTrack):
     scenario: dict
     seed: int
     start_time_ns: int
+
+    @property
+    def slave_imu_output(self) -> str:
+        """What the slave IMU samples are (sim/imu.py OUTPUTS; mean for scenarios before the
+        option)."""
+        return self.scenario["imu"]["slave"].get("output", "mean")
+
+    @property
+    def master_imu_output(self) -> str:
+        """What the master IMU samples are, as :attr:`slave_imu_output`."""
+        return self.scenario["imu"]["master"].get("output", "mean")
 
 
 def bag_seconds(start_ns: int, t_s) -> np.ndarray:
