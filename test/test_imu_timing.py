@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 
 from transfer_alignment.align import params as P
+from transfer_alignment.align.verdict import VerdictMonitor
 from transfer_alignment.eval import metrics, run
 from transfer_alignment.sim import load_scenario, simulate
 from transfer_alignment.sim.scenario import error_free
@@ -115,3 +116,31 @@ def test_the_verdict_names_a_wrong_master_declaration(flights):
             in out.advice)
     assert "set slave_imu_sampling" not in out.advice
     assert _lead_ms(out.advice) == pytest.approx(-10.0, abs=2.0)
+
+
+@pytest.mark.parametrize("slave,master,lead_ms,expected", [
+    ("mean", "mean", 2.5, "set slave_imu_sampling to instantaneous"),
+    ("instantaneous", "mean", -2.5, "set slave_imu_sampling to mean"),
+    ("instantaneous", "mean", -10.0, "set master_imu_sampling to instantaneous"),
+    ("instantaneous", "instantaneous", 10.0, "set master_imu_sampling to mean"),
+    ("mean", "mean", -7.5, "set slave_imu_sampling to instantaneous; master IMU samples look "
+     "instantaneous: set master_imu_sampling to instantaneous"),
+    ("instantaneous", "instantaneous", 40.0, "check the IMU stamps"),
+    ("instantaneous", "instantaneous", 0.3, None),
+])
+def test_the_verdict_attributes_a_measured_lead_to_the_declaration_that_explains_it(
+        slave, master, lead_ms, expected):
+    """Synthetic epochs: the slave's rate minus the master's is lead x the master's rate change,
+    plus noise that averages out of the median; 5 ms slave and 20 ms master samples."""
+    rng = np.random.default_rng(1)
+    monitor = VerdictMonitor()
+    params = dict(P.defaults(), slave_imu_sampling=slave, master_imu_sampling=master)
+    for k in range(400):
+        w_dot = rng.normal(0.0, 0.1, 3)
+        monitor.add_rates(lead_ms * 1e-3 * w_dot + rng.normal(0.0, 1e-5, 3), w_dot, 0.005, 0.02)
+    advice = monitor.verdict(0.01, 0.01, 0.01, params).advice
+    if expected is None:
+        assert "slave rates" not in advice
+    else:
+        assert expected in advice
+        assert _lead_ms(advice) == pytest.approx(lead_ms, abs=0.2)
