@@ -71,9 +71,14 @@ def test_value_at_reads_a_linear_rate_exactly_from_either_convention(mode):
         value, slope = value_at(hist, query, mode)
         np.testing.assert_allclose(value, a + b * query, atol=1e-12)
         np.testing.assert_allclose(slope, b, atol=1e-9)
-    # The interval's own mean (the old reading) would have been off by up to half an interval.
     value, _ = value_at(hist[:1], 0.0, mode)
     np.testing.assert_allclose(value, hist[0][1])
+    # Without extrapolation, means beyond the latest midpoint read as the latest mean.
+    value, slope = value_at(hist, t[-1], mode, extrapolate=False)
+    if mode == "mean":
+        assert value == hist[-1][1] and slope == (0.0, 0.0, 0.0)
+    else:
+        np.testing.assert_allclose(value, a + b * t[-1], atol=1e-12)
 
 
 # --- closed-form motions -----------------------------------------------------------------

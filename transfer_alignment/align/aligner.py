@@ -626,10 +626,10 @@ class Aligner:
                 break
         return outs
 
-    def _master_gyro_at(self, t: float):
+    def _master_gyro_at(self, t: float, extrapolate: bool = False):
         """Master body rate (FLU rad/s) at master time ``t`` (s) and its rate of change
         (rad/s^2), read from the master IMU samples as ``master_imu_sampling`` declares them
-        (nav/sampling.py value_at), unless the first sample at or after ``t`` is more than
+        (nav/sampling.py value_at; ``extrapolate``: means beyond their latest midpoint), unless the first sample at or after ``t`` is more than
         ``master_timeout_s`` later (a gap); None without one (no master IMU, stale, or a gap)."""
         hist = self._master_gyro
         if not hist or hist[-1][0] < t:
@@ -640,7 +640,7 @@ class Aligner:
         if hist[i][0] - t > self.params["master_timeout_s"]:
             return None
         return value_at([hist[j] for j in range(max(i - 2, 0), i + 1)], t,
-                        self.params["master_imu_sampling"])
+                        self.params["master_imu_sampling"], extrapolate)
 
     def _initialise(self, s: ImuSample, m: MasterAt) -> None:
         """Start the slave strapdown from the master at the slave stamp."""
@@ -973,7 +973,7 @@ class Aligner:
         gyro_s_m_flu = self._mounting_flu() @ gyro_s_flu
         gyro_m_flu = np.array(gyro_m[0]) if gyro_m is not None else gyro_s_m_flu
         # The slave's latest mean against the master at its interval's midpoint (verdict).
-        mid = self._master_gyro_at(t + self._delay_s - 0.5 * self._last_dt)
+        mid = self._master_gyro_at(t + self._delay_s - 0.5 * self._last_dt, extrapolate=True)
         hist = self._master_gyro
         if mid is not None and len(hist) > 1:
             self._verdict.add_rates(gyro_s_m_flu - mid[0], mid[1], self._last_dt,

@@ -22,9 +22,10 @@ linear across its two intervals, nav/strapdown.py); fed with the means of the po
 the corrections of that polynomial to the strapdown's own order, as for a mean-sampling IMU.
 
 :func:`value_at` reads the rate at an instant from a short history of samples (the lever-arm
-term omega x r): instantaneous samples interpolated linearly between the stamps around it,
-means interpolated (or extrapolated by at most half an interval) between their interval
-midpoints.
+term omega x r, the verdict's timing check): instantaneous samples interpolated linearly
+between the stamps around it, means interpolated between their interval midpoints (beyond the
+latest one, extrapolated by at most half an interval, or for the lever-arm term the mean of the
+interval holding the instant, as before the option: never beyond the data).
 """
 from __future__ import annotations
 
@@ -71,11 +72,12 @@ class IntervalMeans:
         return tuple(out[:3]), tuple(out[3:])
 
 
-def value_at(history, t: float, mode: str):
+def value_at(history, t: float, mode: str, extrapolate: bool = True):
     """The value (tuple) at instant ``t`` (s) from ``history``, a sequence of ``(stamp, value)``
     in stamp order whose last stamp is at or after ``t`` (the sample whose interval holds
     ``t`` has come), with the slope (per s) used, ``(value, slope)``; too short a history gives the
-    nearest sample and a zero slope."""
+    nearest sample and a zero slope. ``extrapolate`` False: means beyond the latest midpoint
+    give the latest mean (the interval holding ``t``) instead."""
     i = len(history) - 1
     while i > 0 and history[i - 1][0] >= t:
         i -= 1
@@ -92,6 +94,8 @@ def value_at(history, t: float, mode: str):
         t0 = 0.5 * (history[i - 2][0] + history[i - 1][0])
         t1 = 0.5 * (history[i - 1][0] + history[i][0])
         y0, y1 = history[i - 1][1], history[i][1]
+        if t > t1 and not extrapolate:
+            return tuple(y1), tuple(0.0 for _ in y1)
     k = 1.0 / (t1 - t0)
     slope = tuple((b - a) * k for a, b in zip(y0, y1))
     return tuple(b + s * (t - t1) for b, s in zip(y1, slope)), slope
