@@ -629,8 +629,9 @@ class Aligner:
     def _master_gyro_at(self, t: float, extrapolate: bool = False):
         """Master body rate (FLU rad/s) at master time ``t`` (s) and its rate of change
         (rad/s^2), read from the master IMU samples as ``master_imu_sampling`` declares them
-        (nav/sampling.py value_at; ``extrapolate``: means beyond their latest midpoint), unless the first sample at or after ``t`` is more than
-        ``master_timeout_s`` later (a gap); None without one (no master IMU, stale, or a gap)."""
+        (nav/sampling.py value_at; ``extrapolate``: means beyond their latest midpoint),
+        unless the first sample at or after ``t`` is more than ``master_timeout_s`` later (a
+        gap); None without one (no master IMU, stale, or a gap)."""
         hist = self._master_gyro
         if not hist or hist[-1][0] < t:
             return None
