@@ -8,11 +8,12 @@ at each epoch, the master read at :meth:`ErrorStateLoop.master_time` of that epo
 can so run side by side on one synchronised stream; the loop owns no state machine, counter
 or verdict (align/machine.py, align/aligner.py).
 
-Frames: slave IMU samples arrive in FLU (the average over the interval ending at the stamp),
-the strapdown and the filter states run in RFU body axes (``x[0:2]`` latitude and longitude
-error rad, ``x[2:4]`` east and north velocity error m/s, ``x[4:7]`` misalignment phi rad
-(ENU), ``x[7:9]`` accelerometer bias m/s^2, ``x[9:12]`` gyro drift rad/s, then the extra
-states of model/augmented.py), the outputs are FLU again.
+Frames: slave IMU samples arrive in FLU (instantaneous values or interval means, as
+``slave_imu_sampling`` declares; the strapdown takes their means over the interval ending at
+each stamp, nav/sampling.py), the strapdown and the filter states run in RFU body axes
+(``x[0:2]`` latitude and longitude error rad, ``x[2:4]`` east and north velocity error m/s,
+``x[4:7]`` misalignment phi rad (ENU), ``x[7:9]`` accelerometer bias m/s^2, ``x[9:12]`` gyro
+drift rad/s, then the extra states of model/augmented.py), the outputs are FLU again.
 """
 from __future__ import annotations
 
@@ -27,6 +28,7 @@ from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import error_model as em
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
+from transfer_alignment.nav.sampling import IntervalMeans
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
@@ -121,6 +123,10 @@ class Epoch(NamedTuple):
     #: healthy filter epoch; None while free-inertial or failed.
     yaw: float = math.nan
     f_enu: np.ndarray | None = None
+    #: for the verdict's timing check, when an update was tried with a timing reference: the
+    #: slave's latest rate (master FLU axes) minus the master's at its interval's midpoint
+    #: (rad/s), the master's rate change (rad/s^2), the slave and master IMU intervals (s).
+    rates: tuple | None = None
 
 
 class ErrorStateLoop:
@@ -133,8 +139,9 @@ class ErrorStateLoop:
 
     Per slave sample, in stamp order: :meth:`step`; when it returns True, an epoch is due:
     :meth:`epoch` with the master read at :meth:`master_time` (None when there is none to
-    use) and the master IMU rate of that time (or None).  :meth:`output` builds the output of
-    the latest epoch, :meth:`end_alignment` switches to free-inertial navigation.
+    use), the master IMU rate of that time (or None) and the master's timing reference
+    (align/pairing.py ``Pairing.timing_reference``, or None).  :meth:`output` builds the
+    output of the latest epoch, :meth:`end_alignment` switches to free-inertial navigation.
     """
 
     def __init__(self, params: dict, s: ImuSample, m: MasterAt):
@@ -152,6 +159,8 @@ class ErrorStateLoop:
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
         self._last_gyro_rfu = (0.0, 0.0, 0.0)
+        #: interval of the latest slave sample (s; 0 before the first step).
+        self.last_dt = 0.0
         #: the latest update's diagnostics (filters/base.py), None before the first.
         self.last_diag = None
         self.free_inertial = False
@@ -166,6 +175,8 @@ class ErrorStateLoop:
         gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical="hold")
+        self._slave_means = IntervalMeans(p["slave_imu_sampling"])
+        self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         self._S = aug.scale(L, state_scale(lat, h))
         sigma, beta = flexure_rfu(p)
         std = aug.initial_std(L, initial_std_si(p, lat), p["init_mounting_std_deg"] * DEG,
@@ -187,10 +198,12 @@ class ErrorStateLoop:
         return t + self.delay_s
 
     def step(self, s: ImuSample) -> bool:
-        """One slave sample (FLU, rad/s and m/s^2; after :attr:`t_prev`): bias compensation
-        ("-CP"), strapdown step; True when a filter epoch is due at its stamp."""
+        """One slave sample (FLU, rad/s and m/s^2; after :attr:`t_prev`): its mean over the
+        interval since the previous one (``slave_imu_sampling``), bias compensation ("-CP"),
+        strapdown step; True when a filter epoch is due at its stamp."""
         dt = s.t - self.t_prev
-        g, a = s.gyro_flu, s.accel_flu
+        g, a = self._slave_means.mean(s.t, s.gyro_flu, s.accel_flu)
+        self.last_dt = dt
         gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
         # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
         gyro = (-g[1] - gc[0], g[0] - gc[1], g[2] - gc[2])
@@ -211,13 +224,15 @@ class ErrorStateLoop:
         q, v = sins.q, sins.v_enu
         return math.isfinite(sins.lat + sins.lon + sins.h + float(v @ v) + float(q @ q))
 
-    def epoch(self, t: float, m: MasterAt | None,
-              gyro_m: tuple[float, float, float] | None) -> Epoch:
+    def epoch(self, t: float, m: MasterAt | None, gyro_m: tuple[float, float, float] | None,
+              timing: tuple | None = None) -> Epoch:
         """The filter epoch at slave stamp ``t`` (s): discretise F over the interval since the
         previous epoch, predict, and with the master ``m`` read at :meth:`master_time` of
         ``t`` update (``gyro_m``: the master body rate FLU rad/s of that time, None without
-        one), feed back; health tests before and after.  Free-inertial: nothing but the
-        navigation check."""
+        one), feed back; health tests before and after.  ``timing``: the master's rate and
+        rate change at :meth:`master_time` of the latest slave interval's midpoint and its IMU
+        interval (``Pairing.timing_reference``), for :attr:`Epoch.rates`.  Free-inertial:
+        nothing but the navigation check."""
         T = t - self._t_epoch
         self._t_epoch = t
         sins = self.sins
@@ -241,17 +256,21 @@ class ErrorStateLoop:
             self.filter.predict(Phi * (S[:, None] / S[None, :]), Qd * (S[:, None] * S[None, :]))
             failure = self._health()
             coasted = failure is None and m is None
+            rates = None
             if failure is None and m is not None:
+                if timing is not None:
+                    rate_m, change, dt_m = timing
+                    rates = (self._slave_rate_master_flu() - rate_m, change, self.last_dt, dt_m)
                 failure = self._update(t, m, gyro_m, accel_rfu)
             failure = failure or self._gravity.check(t, float(f_enu[2]),
                                                      p["frame_check_window_s"])
             if failure:
-                return Epoch(failure, coasted)
+                return Epoch(failure, coasted, rates=rates)
             self.healthy = (self.filter.x.copy(), self.filter.P.copy())
             updated = m is not None and self.last_diag is not None
             out = Epoch(None, coasted,
                         self.last_diag.normalised_innovation_sq if updated else math.nan,
-                        math.atan2(-C[0, 1], C[1, 1]), f_enu)
+                        math.atan2(-C[0, 1], C[1, 1]), f_enu, rates)
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
         return out
@@ -261,6 +280,10 @@ class ErrorStateLoop:
         f = self.filter
         return covariance_fault(f.x, f.P, self.params["max_covariance_asymmetry"])
 
+    def _slave_rate_master_flu(self) -> np.ndarray:
+        """The slave's latest compensated rate in master body axes (FLU, rad/s)."""
+        return self._C_mount_flu @ att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
+
     def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
         """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
         master rate ``gyro_m`` (FLU rad/s or None: the slave's through the mounting) and the
@@ -269,9 +292,8 @@ class ErrorStateLoop:
         sins = self.sins
         p = self.params
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
-        gyro_s_flu = att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
         gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
-                      else self._C_mount_flu @ gyro_s_flu)
+                      else self._slave_rate_master_flu())
         v_ref, lat_ref, _, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).

@@ -63,6 +63,11 @@ class AlignmentMachine:
         """A healthy filter epoch for the verdict (VerdictMonitor.add)."""
         self._verdict.add(t, yaw_rad, f_enu, nis, m)
 
+    def rates(self, d_rate, master_rate_change, dt_slave: float, dt_master: float) -> None:
+        """An epoch's slave-minus-master rate for the verdict's timing check
+        (VerdictMonitor.add_rates; the loop's Epoch.rates)."""
+        self._verdict.add_rates(d_rate, master_rate_change, dt_slave, dt_master)
+
     def free_inertial(self) -> None:
         self.state = AlignmentState.FREE_INERTIAL
         self.reason = ""
