@@ -30,7 +30,8 @@
     # gain coefficient sigma of the compensation, Eq. 47.
     # Range (0, 1e+06]. Live: may change while running.
     sigma: 1.0
-    # lower bound of the adaptive xi.
+    # lower bound of the adaptive xi (in the units L gives; a bound above sqrt(lambda_max) of
+    # Eq. 51 holds xi where the H-infinity term is negligible).
     # Range (0, 1e+12]. Live: may change while running.
     xi_min: 0.5
     # upper bound of the adaptive xi.
@@ -43,10 +44,34 @@
     # when a bound clips xi) or check with the previous xi first.
     # One of: adapt_first | check_first. Fixed after start-up.
     adapt_order: adapt_first
+    # W of Eq. 52's Delta^T W Delta: innovation (S^-1, the normalised innovation square, chi^2
+    # with m degrees of freedom when the filter is consistent), whitened (R^-1) or identity (the
+    # literal Delta^T Delta, SI units).
+    # One of: innovation | whitened | identity. Fixed after start-up.
+    innovation_weight: innovation
+    # adaptive filter only: sage_husa estimates the diagonal of R from the innovations (fading
+    # memory, gated, floor at the nominal R); none uses the nominal R (the paper).
+    # One of: sage_husa | none. Fixed after start-up.
+    noise_adaptation: none
+    # fading memory of the noise estimate, s.
+    # Range (0, 1e+06]. Fixed after start-up.
+    noise_memory_s: 10.0
+    # innovations beyond this many standard deviations count as this many in the noise estimate
+    # (outlier gate).
+    # Range (0, 1000]. Fixed after start-up.
+    noise_gate: 5.0
+    # largest noise variance estimate as a multiple of the nominal one.
+    # Range [1, 1e+12]. Fixed after start-up.
+    noise_ceiling: 10000.0
+    # inflate the noise estimate by the innovations' lag-one correlation rho to the
+    # white-equivalent variance, (1 + rho) / (1 - rho), rho <= 0.9.
+    # Fixed after start-up.
+    noise_colour: false
     # L of the H-infinity cost: identity on the SI states (the paper's L = I), engineering (L =
     # I on m, m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial
-    # standard deviations).
-    # One of: identity | engineering | initial_std. Fixed after start-up.
+    # standard deviations; position out of both) or sensor_std (only the sensor and installation
+    # states, normalised).
+    # One of: identity | engineering | initial_std | sensor_std. Fixed after start-up.
     hinf_weighting: identity
     # measurement update rate, Hz (at most the slave rate).
     # Range [0.01, 1000]. Live: may change while running.
@@ -98,6 +123,14 @@
     # about the master FLU axes, deg).
     # Range [-180, 180] per element. Fixed after start-up.
     mounting_rpy_deg: [0.1, -0.2, 0.5]
+    # what a slave/imu sample means: instantaneous (the value at the stamp, REP-145 drivers) or
+    # mean (the average over the interval ending at the stamp, increments / interval).
+    # One of: instantaneous | mean. Fixed after start-up.
+    slave_imu_sampling: mean
+    # what a master/imu sample means (the rate of the lever-arm term): instantaneous or mean, as
+    # slave_imu_sampling.
+    # One of: instantaneous | mean. Fixed after start-up.
+    master_imu_sampling: mean
     # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
     # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
     # Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro drift, 3-axis

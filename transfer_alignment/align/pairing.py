@@ -1,10 +1,14 @@
 """The pairing of slave and master: the slave samples wait in a queue until the master covers
 their stamp (or has gone stale), the master navigation buffer (align/sync.py) interpolates the
-master to them, and a short history of master IMU rates gives the lever-arm term the rate of
-the master interval that holds an epoch (align/aligner.py: Time order)."""
+master to them, and a short history of master IMU rates gives the lever-arm term the master
+rate at an epoch and the verdict's timing check the rate at the slave interval's midpoint, read
+as ``master_imu_sampling`` declares the samples (nav/sampling.py; align/aligner.py: Time
+order)."""
 from __future__ import annotations
 
 from collections import deque
+
+from transfer_alignment.nav.sampling import value_at
 
 from .sync import MasterAt, MasterBuffer
 from .types import ImuSample
@@ -17,8 +21,8 @@ GYRO_HISTORY_S = 2.0
 
 class Pairing:
     """Slave queue, master buffer and master rate history under the parameters ``p``
-    (``master_latency_s``, ``master_timeout_s``: :attr:`timeout_s`, kept current by the
-    caller)."""
+    (``master_latency_s``, ``master_imu_sampling``, ``master_timeout_s``: :attr:`timeout_s`,
+    kept current by the caller)."""
 
     def __init__(self, p: dict):
         self.master = MasterBuffer(p["master_latency_s"], max_gap_s=p["master_timeout_s"])
@@ -27,6 +31,7 @@ class Pairing:
         #: (time of validity s, body rate FLU rad/s) of the latest master IMU samples.
         self._master_gyro: deque[tuple[float, tuple[float, float, float]]] = deque()
         self.timeout_s = p["master_timeout_s"]
+        self._sampling = p["master_imu_sampling"]
 
     def set_timeout(self, timeout_s: float) -> None:
         """``master_timeout_s``: staleness of the master and of its rate, s."""
@@ -72,25 +77,39 @@ class Pairing:
             return pending.popleft()
         return None
 
-    def master_gyro_at(self, t: float) -> tuple[float, float, float] | None:
-        """Master body rate (FLU rad/s) over the master IMU interval that holds master time
-        ``t`` (s): the first sample valid at or after ``t`` (a rate sample is the mean over the
-        interval before its stamp), unless it is more than ``master_timeout_s`` later (a gap);
-        None without one (no master IMU, stale, or a gap)."""
-        later = None
-        for t_k, g in reversed(self._master_gyro):
-            if t_k < t:
-                break
-            later = (t_k, g)
-        if later is None or later[0] - t > self.timeout_s:
+    def master_gyro_at(self, t: float, extrapolate: bool = False):
+        """Master body rate (FLU rad/s) at master time ``t`` (s) and its rate of change
+        (rad/s^2), read from the master IMU samples as ``master_imu_sampling`` declares them
+        (nav/sampling.py value_at; ``extrapolate``: means beyond their latest midpoint),
+        unless the first sample at or after ``t`` is more than ``master_timeout_s`` later (a
+        gap); None without one (no master IMU, stale, or a gap)."""
+        hist = self._master_gyro
+        if not hist or hist[-1][0] < t:
             return None
-        return later[1]
+        i = len(hist) - 1
+        while i > 0 and hist[i - 1][0] >= t:
+            i -= 1
+        if hist[i][0] - t > self.timeout_s:
+            return None
+        return value_at([hist[j] for j in range(max(i - 2, 0), i + 1)], t, self._sampling,
+                        extrapolate)
+
+    def timing_reference(self, t: float):
+        """For the verdict's timing check: the master rate and its change at master time ``t``
+        (s, the slave interval's midpoint; means extrapolated, :meth:`master_gyro_at`) and the
+        latest master IMU interval (s); None before two master IMU samples or without a rate."""
+        hist = self._master_gyro
+        mid = self.master_gyro_at(t, extrapolate=True)
+        if mid is None or len(hist) < 2:
+            return None
+        return mid[0], mid[1], hist[-1][0] - hist[-2][0]
 
     def pair(self, t: float, blocked: str) -> tuple[MasterAt | None, tuple | None]:
         """The master and its rate at master time ``t`` (s) for an epoch; (None, None) when
         ``blocked`` (the reason the master must not be used) or not covered."""
         m = None if blocked else self.master.at(t)
-        return m, (None if m is None else self.master_gyro_at(t))
+        gyro = None if m is None else self.master_gyro_at(t)
+        return m, (None if gyro is None else gyro[0])
 
     def coast_reason(self, t: float, blocked: str) -> str:
         """Why there is no master for master time ``t`` (s): ``blocked``, none, stale, the

@@ -4,10 +4,11 @@ A scenario file (config/scenarios/<name>.yaml) overrides the defaults below, whi
 paper's experiment (MODEL.md, "The paper's experiment"); ``extends: <name or path>`` starts from
 another scenario instead. Every field is validated; a bad one raises ValueError naming it.
 
-``simulate`` produces one ``Flight``: the slave IMU (FLU, the interface's axes), the master's
-navigation solution and IMU, and the truth. Group ``g`` draws everything from seeds derived
-from (scenario seed, g, stream), one stream per random process, so that e.g. switching the
-complex environment on keeps the trajectory, the constant biases and the white noise.
+``simulate`` produces one ``Flight`` (sim/flight.py): the slave IMU (FLU, the interface's
+axes), the master's navigation solution and IMU, and the truth. Group ``g`` draws everything
+from seeds derived from (scenario seed, g, stream), one stream per random process, so that
+e.g. switching the complex environment on keeps the trajectory, the constant biases and the
+white noise.
 """
 from __future__ import annotations
 
@@ -23,7 +24,6 @@ import numpy as np
 import yaml
 from scipy.spatial.transform import Rotation
 
-from transfer_alignment.align.types import ImuSample, MasterNavSample
 from transfer_alignment.nav.attitude import P_FLU_RFU, P_RFU_FLU, dcm_from_rotvec
 from transfer_alignment.nav.attitude import flu_to_rfu as _rfu
 from transfer_alignment.nav.attitude import rfu_to_flu as _flu
@@ -31,6 +31,7 @@ from transfer_alignment.nav.strapdown import Strapdown
 from transfer_alignment.sim import environment as env
 from transfer_alignment.sim import imu
 from transfer_alignment.sim import trajectory as traj
+from transfer_alignment.sim.flight import Flight, MasterData, NavTrack, SlaveImu, Truth
 
 DEG = math.pi / 180.0
 #: Margins of the simulated span around [0, duration], s (first sample intervals, flexure grid).
@@ -60,6 +61,7 @@ def _imu_block(gyro_deg_h, accel_mg, arw, vrw):
     return {
         "sampling": Field("random_sign", "str",
                           choices=("random_sign", "fixed", "gaussian")),
+        "output": Field("mean", "str", choices=imu.OUTPUTS),
         "gyro_bias_deg_h": Field(gyro_deg_h, "axes", -1e4, 1e4),
         "accel_bias_mg": Field(accel_mg, "axes", -1e3, 1e3),
         "gyro_arw_deg_sqrt_h": Field(arw, "float", 0.0, 100.0),
@@ -353,119 +355,6 @@ def error_free(scenario) -> dict:
 
 
 # --- the flight ------------------------------------------------------------------------------
-@dataclass
-class SlaveImu:
-    """The slave IMU as a consumer receives it: stamps ``t`` (N,) s, rate samples ``gyro_flu``
-    (N, 3) rad/s and ``accel_flu`` (N, 3) m/s^2 (averages over the interval ending at the stamp,
-    FLU)."""
-
-    t: np.ndarray
-    gyro_flu: np.ndarray
-    accel_flu: np.ndarray
-
-
-@dataclass
-class NavTrack:
-    """A navigation solution at times ``t`` (M,) s: ``q_flu_enu`` (M, 4) xyzw FLU body -> ENU,
-    ``v_enu`` (M, 3) m/s, ``lat``, ``lon`` (M,) rad, ``h`` (M,) m."""
-
-    t: np.ndarray
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: np.ndarray
-    lon: np.ndarray
-    h: np.ndarray
-
-
-@dataclass
-class MasterData(NavTrack):
-    """The master's navigation solution (valid at ``t``) and its IMU at the navigation rate
-    (``gyro_flu``, ``accel_flu`` (M, 3), averages over the interval ending at ``t``), published
-    ``latency_s`` late: the consumer sees them stamped ``stamp = t + latency_s``."""
-
-    gyro_flu: np.ndarray = None
-    accel_flu: np.ndarray = None
-    latency_s: float = 0.0
-
-    @property
-    def stamp(self) -> np.ndarray:
-        """The stamps the consumer receives, s."""
-        return self.t + self.latency_s
-
-
-@dataclass
-class Truth(NavTrack):
-    """What really happened (FLU body axes, ENU, SI units).
-
-    The slave at its IMU stamps ``t``: ``q_flu_enu``, ``v_enu``, ``lat``, ``lon``, ``h``; the
-    master at its navigation stamps: ``master`` (times of validity). The slave's and master's
-    ``SensorErrors`` (constants, scale factors, noise densities); the mounting
-    (``mounting_rpy_rad``, roll, pitch, yaw about the master FLU axes, applied Z-Y-X as the
-    aligner's ``mounting_rpy_deg``; ``C_mount_flu`` slave body -> master body, without
-    flexure and vibration); ``lever_arm_m`` (master body FLU); ``master_latency_s``;
-    ``align_duration_s``; and at the slave stamps the time-varying parts, None when absent:
-    ``gyro_markov_flu`` (rad/s), ``flexure_flu``, ``vibration_flu`` (rotation vectors, rad).
-    """
-
-    master: NavTrack
-    slave_errors: imu.SensorErrors
-    master_errors: imu.SensorErrors
-    mounting_rpy_rad: np.ndarray
-    C_mount_flu: np.ndarray
-    lever_arm_m: np.ndarray
-    master_latency_s: float
-    align_duration_s: float
-    gyro_markov_flu: np.ndarray | None
-    flexure_flu: np.ndarray | None
-    vibration_flu: np.ndarray | None
-
-    @property
-    def gyro_bias_flu(self) -> np.ndarray:
-        """The slave gyro constant drift, rad/s, FLU."""
-        return self.slave_errors.gyro_bias
-
-    @property
-    def accel_bias_flu(self) -> np.ndarray:
-        """The slave accelerometer constant bias, m/s^2, FLU."""
-        return self.slave_errors.accel_bias
-
-
-@dataclass
-class Flight:
-    """One simulated flight: the validated ``scenario``, its ``seed`` and ``group``, the slave
-    IMU, the master data and the truth."""
-
-    scenario: dict
-    seed: int
-    group: int
-    slave: SlaveImu
-    master: MasterData
-    truth: Truth
-
-    def events(self) -> Iterator[tuple[str, float, object]]:
-        """Every sample as a consumer receives it, in stamp order: ``("slave_imu", stamp,
-        ImuSample)``, ``("master_nav", stamp, MasterNavSample)``, ``("master_imu", stamp,
-        ImuSample)``, master stamps shifted by the latency; at equal stamps master_imu, then
-        master_nav, then slave_imu."""
-        s, m = self.slave, self.master
-        ms = m.stamp
-        stamps = np.concatenate([ms, ms, s.t])
-        kinds = np.concatenate([np.zeros(len(ms), int), np.ones(len(ms), int),
-                                np.full(len(s.t), 2)])
-        index = np.concatenate([np.arange(len(ms)), np.arange(len(ms)), np.arange(len(s.t))])
-        order = np.lexsort((kinds, stamps))
-        for k, i, st in zip(kinds[order].tolist(), index[order].tolist(),
-                            stamps[order].tolist()):
-            if k == 2:
-                yield "slave_imu", st, ImuSample(st, s.gyro_flu[i], s.accel_flu[i])
-            elif k == 1:
-                yield "master_nav", st, MasterNavSample(st, m.q_flu_enu[i], m.v_enu[i],
-                                                        float(m.lat[i]), float(m.lon[i]),
-                                                        float(m.h[i]))
-            else:
-                yield "master_imu", st, ImuSample(st, m.gyro_flu[i], m.accel_flu[i])
-
-
 def _quat_flu(C_rfu_n) -> np.ndarray:
     """xyzw quaternions (N, 4), w >= 0, of the FLU body attitudes of RFU DCMs (N, 3, 3)."""
     q = Rotation.from_matrix(C_rfu_n @ P_RFU_FLU).as_quat()
@@ -534,7 +423,10 @@ def simulate(scenario, seed: int | None = None, group: int = 0) -> Flight:
         return k.w_ib_b, k.f_b
 
     # Slave IMU and truth at its stamps.
-    gyro, accel = imu.rate_samples(slave_truth, t_s, t_s[0] - dt_s)
+    if sc["imu"]["slave"]["output"] == "instantaneous":
+        gyro, accel = slave_truth(t_s)
+    else:
+        gyro, accel = imu.rate_samples(slave_truth, t_s, t_s[0] - dt_s)
     e_s = imu.draw_errors(sc["imu"]["slave"], cx["slave"] if on else None, rng("slave_errors"))
     gyro_s, accel_s, markov = e_s.apply(t_s, t_s[0] - dt_s, dt_s, _flu(gyro), _flu(accel),
                                         rng("slave_noise"), rng("slave_markov"))
@@ -579,15 +471,24 @@ def simulate(scenario, seed: int | None = None, group: int = 0) -> Flight:
                        np.concatenate([k_m.lon[:1], run.lon[sel]]),
                        np.concatenate([k_m.h[:1], run.h[sel]]))
     latency = cx["master_latency_s"] if on else 0.0
-    master = MasterData(nav.t, nav.q_flu_enu, nav.v_enu, nav.lat, nav.lon, nav.h,
-                        imu.average_groups(t_m, t_m[0] - dt_m, gyro_m, ratio),
-                        imu.average_groups(t_m, t_m[0] - dt_m, accel_m, ratio), latency)
+    gyro_pub = imu.average_groups(t_m, t_m[0] - dt_m, gyro_m, ratio)
+    accel_pub = imu.average_groups(t_m, t_m[0] - dt_m, accel_m, ratio)
+    if sc["imu"]["master"]["output"] == "instantaneous":
+        # The same errors (noise averaged over the interval) on the true values at the stamps.
+        w_t, f_t = (_flu(v) for v in master_truth(t_nav))
+        w_mean, f_mean = (imu.average_groups(t_m, t_m[0] - dt_m, _flu(v), ratio)
+                          for v in (gyro, accel))
+        gyro_pub = gyro_pub + (1.0 + e_m.gyro_scale) * (w_t - w_mean)
+        accel_pub = accel_pub + (1.0 + e_m.accel_scale) * (f_t - f_mean)
+    master = MasterData(nav.t, nav.q_flu_enu, nav.v_enu, nav.lat, nav.lon, nav.h, gyro_pub,
+                        accel_pub, latency)
 
     truth = Truth(t_s, _quat_flu(k_s.C_b_n), k_s.v_enu, k_s.lat, k_s.lon, k_s.h, master_true,
                   e_s, e_m, np.array([roll, pitch, yaw]), C_mount_flu,
                   np.asarray(sc["lever_arm_m"], float), latency, sc["align_duration_s"],
                   markov, None if flex_a is None else _flu(flex_a),
-                  None if vib_a is None else _flu(vib_a))
+                  None if vib_a is None else _flu(vib_a), sc["imu"]["slave"]["output"],
+                  sc["imu"]["master"]["output"])
     return Flight(sc, seed, int(group), SlaveImu(t_s, gyro_s, accel_s), master, truth)
 
 
