@@ -29,7 +29,7 @@ from pathlib import Path
 
 from tqdm import tqdm
 
-from transfer_alignment.cli import _parse_overrides
+from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.eval import referee as R
 
 COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "floor_aided_m",
@@ -133,7 +133,7 @@ def main(argv=None) -> int:
         print(f"the referee is absent (expected at {R.REFEREE_DIR}; set REFEREE_DIR)",
               file=sys.stderr)
         return 2
-    overrides = _parse_overrides(a.param)
+    overrides = parse_overrides(a.param)
     tag = a.tag or "defaults" + "".join(f"_{k}-{v}" for k, v in overrides.items())
     tag = "".join(c if c.isalnum() or c in "-_." else "_" for c in tag)
     out = Path(a.out)
