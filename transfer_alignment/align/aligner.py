@@ -201,7 +201,7 @@ class Aligner:
         if guards.master_frame_reason:
             pairing.clear_master_gyro()
         else:
-            pairing.add_master_gyro(s.t, s.gyro_flu)
+            pairing.add_master_gyro(s.t, s.gyro_flu, s.gyro_cov)
         fault = guards.check_master_gravity(s.t, s.accel_flu)
         if fault:
             pairing.master.clear()
@@ -254,19 +254,24 @@ class Aligner:
 
     @property
     def reason(self) -> str:
-        """Why the state is what it is ('' when ALIGNING / ALIGNED / FREE_INERTIAL)."""
+        """Why the state is what it is ('' when ALIGNED / FREE_INERTIAL, and when ALIGNING
+        unless ALIGNED is withheld for inconsistent innovations)."""
         return self._machine.reason
 
     def diagnostics(self) -> dict:
         """Counters, their "<counter>_last" texts, ``clock_offset_s`` (master stamp minus the
         latest slave stamp at the master's arrival, once measured) and the running filter's
-        event counts (filters/base.py COUNT_KEYS)."""
+        event counts (filters/base.py COUNT_KEYS), and where the running loop's process and
+        measurement noise come from (``process_noise_source``, ``measurement_noise_source``:
+        messages, parameters or mixed; align/loop.py)."""
         out: dict = dict(self._log.counters)
         out.update(self._log.last)
         if self._guards.clock_offset_s is not None:
             out["clock_offset_s"] = self._guards.clock_offset_s
-        if self.loop is not None and self.loop.last_diag is not None:
-            out.update(self.loop.last_diag.counts)
+        if self.loop is not None:
+            out.update(self.loop.noise_sources)
+            if self.loop.last_diag is not None:
+                out.update(self.loop.last_diag.counts)
         return out
 
     # ------------------------------------------------------------------ internals
@@ -359,6 +364,7 @@ class Aligner:
         tm = loop.master_time(t)
         blocked = self._guards.master_blocked()
         m, gyro_m = (None, None) if loop.free_inertial else self._pairing.pair(tm, blocked)
+        loop.master_gyro_cov = None if gyro_m is None else self._pairing.master_gyro_cov
         ep = loop.epoch(t, m, gyro_m)
         if ep.coasted:
             machine.coasted(t, self._pairing.coast_reason(tm, blocked))

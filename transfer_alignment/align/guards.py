@@ -115,7 +115,7 @@ class StreamGuards:
                 back_from = last
         elif self._jump_runs:
             self._jump_runs.pop(SLAVE, None)
-        return ImuSample(t, g, a), back_from
+        return ImuSample(t, g, a, s.gyro_cov, s.accel_cov), back_from
 
     def accept_slave(self, t: float) -> None:
         if self._jump_expect:
@@ -163,7 +163,8 @@ class StreamGuards:
                 back_from = last
         elif self._jump_runs:
             self._jump_runs.pop(MASTER_NAV, None)
-        return MasterNavSample(t, np.array(q), np.array((ve, vn, vu)), lat, lon, h), back_from
+        return MasterNavSample(t, np.array(q), np.array((ve, vn, vu)), lat, lon, h,
+                               m.att_cov_enu, m.vel_cov_enu), back_from
 
     def expire_master_nav(self, t: float) -> None:
         """Before the master sample at ``t`` goes into the buffer."""
@@ -197,7 +198,7 @@ class StreamGuards:
                 back = True
         elif self._jump_runs:
             self._jump_runs.pop(MASTER_IMU, None)
-        return ImuSample(t, g, a), back
+        return ImuSample(t, g, a, s.gyro_cov, s.accel_cov), back
 
     def accept_master_imu(self, t: float) -> None:
         self._last_master_imu_t = t

@@ -96,17 +96,67 @@ def flexure_rfu(p: dict) -> tuple[np.ndarray, np.ndarray]:
             np.abs(att.flu_to_rfu(p["flexure_beta_rad_s"])))
 
 
-def process_noise(p: dict) -> np.ndarray:
-    """Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s)."""
+#: FLU -> RFU axes, (x, y, z)_rfu = (-y, x, z)_flu.
+_RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _flu_cov_rfu(cov9) -> np.ndarray:
+    """A 3x3 covariance given row-major in FLU (9 values) in RFU axes."""
+    c = np.asarray(cov9, dtype=float).reshape(3, 3)
+    return _RFU_FLU @ c @ _RFU_FLU.T
+
+
+def process_noise(p: dict, accel_cov=None, gyro_cov=None, dt_s: float = 0.0):
+    """(Qc, source): Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s, RFU body
+    axes) and 'messages', 'parameters' or 'mixed'.  With ``noise_source`` messages, a slave
+    per-sample covariance (FLU, 9 values; None when not given) times the sample interval
+    ``dt_s`` (s) is the noise density squared (sigma^2 dt = N^2); else the parameters."""
     vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
     arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
-    return np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+    Qc = np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+    used = []
+    if p["noise_source"] == "messages" and dt_s > 0.0:
+        for i, cov in ((0, accel_cov), (3, gyro_cov)):
+            if cov is not None:
+                Qc[i:i + 3, i:i + 3] = _flu_cov_rfu(cov) * dt_s
+            used.append(cov is not None)
+    return Qc, _source(used)
 
 
-def measurement_noise(p: dict) -> np.ndarray:
-    """R of ``[V_s - V_m (east, north), yaw, pitch, roll]``, (m/s)^2 and rad^2."""
+def _source(used: list) -> str:
+    """'messages' when every block came from them, 'parameters' when none did, else 'mixed'."""
+    return "messages" if used and all(used) else "mixed" if any(used) else "parameters"
+
+
+def measurement_noise(p: dict, m: MasterAt | None = None, H_att: np.ndarray | None = None,
+                      lever_cov_enu: np.ndarray | None = None):
+    """(R, source): R of ``[V_s - V_m (east, north), yaw, pitch, roll]`` ((m/s)^2, rad^2;
+    the attitude rows ``phi`` ENU with ``attitude_measurement`` dcm) and 'messages',
+    'parameters' or 'mixed'.
+
+    With ``noise_source`` messages and the master sample ``m`` carrying them: the master's
+    ENU velocity covariance (horizontal block) plus ``lever_cov_enu`` (the lever-arm term's
+    from the master rate covariance, or None) plus the installation's
+    ``installation_velocity_noise_m_s`` squared; the master's attitude covariance (rotation
+    about the ENU axes) mapped by ``H_att`` (d residual / d phi: identity for dcm, the Euler
+    Jacobian otherwise) plus ``installation_attitude_noise_deg`` squared.  Each block the
+    messages do not give: ``velocity_noise_m_s`` / ``attitude_noise_deg``."""
     sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
-    return np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+    R = np.diag([sv * sv, sv * sv, sa * sa, sa * sa, sa * sa])
+    used = []
+    if p["noise_source"] == "messages" and m is not None:
+        if m.vel_cov_enu is not None:
+            iv = p["installation_velocity_noise_m_s"]
+            V = np.asarray(m.vel_cov_enu, float)[:2, :2] + iv * iv * np.eye(2)
+            if lever_cov_enu is not None:
+                V = V + lever_cov_enu[:2, :2]
+            R[:2, :2] = V
+        if m.att_cov_enu is not None:
+            ia = p["installation_attitude_noise_deg"] * DEG
+            H = np.eye(3) if H_att is None else H_att
+            R[2:, 2:] = H @ np.asarray(m.att_cov_enu, float) @ H.T + ia * ia * np.eye(3)
+        used = [m.vel_cov_enu is not None, m.att_cov_enu is not None]
+    return R, _source(used)
 
 
 class Epoch(NamedTuple):
@@ -158,6 +208,16 @@ class ErrorStateLoop:
         #: innovation of the latest update (zero before the first), filter units.
         self.innovation = np.zeros(em.N_MEAS)
         self._consistency = Consistency()
+        #: the latest slave sample's (gyro, accel) covariances (ImuSample), the master rate
+        #: covariance for the lever-arm term (FLU 9 values, set by the caller; None: not
+        #: given), and where Q and R came from (process_noise, measurement_noise).
+        self._slave_cov = s.gyro_cov, s.accel_cov
+        self.master_gyro_cov = None
+        #: variances (rad^2, ENU) of the master attitude the latest update matched (its
+        #: message's covariance; zero when not given): inherited by the reported phi std.
+        self._master_att_var = np.zeros(3)
+        self.noise_sources = {"process_noise_source": "parameters",
+                              "measurement_noise_source": "parameters"}
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
@@ -198,6 +258,7 @@ class ErrorStateLoop:
         self.sins.step(s.t, gyro, accel)
         self.t_prev = s.t
         self._last_gyro_rfu = gyro
+        self._slave_cov = s.gyro_cov, s.accel_cov
         sa = self._accel_sum_rfu
         sa[0] += accel[0]
         sa[1] += accel[1]
@@ -234,7 +295,9 @@ class ErrorStateLoop:
             sigma, beta = flexure_rfu(p)
             F = aug.system_matrix(L, em.system_matrix(sins.lat, sins.h, sins.v_enu, f_enu, C),
                                   beta)
-            G, Qc = aug.noise(L, em.noise_input_matrix(C), process_noise(p), sigma, beta,
+            Qc, self.noise_sources["process_noise_source"] = process_noise(
+                p, self._slave_cov[1], self._slave_cov[0], T / n)
+            G, Qc = aug.noise(L, em.noise_input_matrix(C), Qc, sigma, beta,
                               p["delay_random_walk_ms_rt_s"] * 1e-3)
             Phi, Qd = aug.discretise(L, F, G, Qc, T)
             S = self._S
@@ -277,6 +340,10 @@ class ErrorStateLoop:
         # The states describe the strapdown as it runs (corrected by feedback or not).
         z, H = em.measurement(sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                               p["attitude_measurement"])
+        R, self.noise_sources["measurement_noise_source"] = measurement_noise(
+            p, m, H[2:5, 4:7], self._lever_arm_cov(C_m_flu))
+        self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
+                                else np.diag(np.asarray(m.att_cov_enu, float)).copy())
         L = self.layout
         if L.extra:
             v_dot = omega = None
@@ -287,7 +354,7 @@ class ErrorStateLoop:
             H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
                                        att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
-            diag = self.filter.update(z, H / self._S[None, :], measurement_noise(p))
+            diag = self.filter.update(z, H / self._S[None, :], R)
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
         self.last_diag = diag
@@ -300,6 +367,16 @@ class ErrorStateLoop:
         if p["correction"] == "feedback":
             self._feed_back()
         return None
+
+    def _lever_arm_cov(self, C_m_flu: np.ndarray) -> np.ndarray | None:
+        """ENU covariance of the lever-arm velocity C_m (w x r) from the master rate
+        covariance (:attr:`master_gyro_cov`): C_m [r x] G [r x]^T C_m^T; None without one."""
+        r = self._lever_arm_m
+        if self.master_gyro_cov is None or not r.any():
+            return None
+        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        A = C_m_flu @ rx
+        return A @ np.asarray(self.master_gyro_cov, float).reshape(3, 3) @ A.T
 
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
@@ -346,8 +423,12 @@ class ErrorStateLoop:
         return self.filter.x / self._S
 
     def std_si(self) -> np.ndarray:
-        """The filter's standard deviations in SI units."""
-        return np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        """The reported standard deviations in SI units: the filter's, the misalignment's
+        with the variance of the master attitude it is matched to added (the slave cannot be
+        known better than its reference; zero when the master's messages give none)."""
+        sd = np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        sd[4:7] = np.sqrt(sd[4:7] ** 2 + self._master_att_var)
+        return sd
 
     def _filter_kwargs(self) -> dict:
         """Constructor arguments of the chosen filter from the parameters."""

@@ -22,7 +22,8 @@ class AlignmentMachine:
     def restart(self, reason: str, state: AlignmentState) -> None:
         """Back to ``state`` (WAITING or FAILED) with ``reason``, the verdict started over."""
         self.state = state
-        #: why the state is what it is ('' when ALIGNING / ALIGNED / FREE_INERTIAL).
+        #: why the state is what it is ('' when ALIGNED / FREE_INERTIAL; when ALIGNING, why
+        #: ALIGNED is withheld, if it is).
         self.reason = self.restart_reason = reason
         self._verdict = VerdictMonitor()
         self._last_verdict: Verdict | None = None
@@ -45,10 +46,17 @@ class AlignmentMachine:
     def updated(self, t: float, sd: np.ndarray, p: dict) -> None:
         """After an update at ``t`` (s) with the standard deviations ``sd`` (SI, the loop's
         states): ALIGNING -> ALIGNED when the misalignment and gyro drift stay below their
-        thresholds for ``aligned_hold_s``; back to ALIGNING when they do not."""
-        ok = (max(sd[4], sd[5]) < p["aligned_level_std_arcmin"] * ARCMIN
-              and sd[6] < p["aligned_yaw_std_arcmin"] * ARCMIN
-              and max(sd[9:12]) < p["aligned_gyro_std_deg_h"] * DEG_H)
+        thresholds and the innovations consistent with the filter's matrix (the verdict's
+        window test, VerdictMonitor.consistent) for ``aligned_hold_s``; back to ALIGNING when
+        they do not.  Converged but inconsistent: ALIGNING with the reason."""
+        converged = (max(sd[4], sd[5]) < p["aligned_level_std_arcmin"] * ARCMIN
+                     and sd[6] < p["aligned_yaw_std_arcmin"] * ARCMIN
+                     and max(sd[9:12]) < p["aligned_gyro_std_deg_h"] * DEG_H)
+        ok = converged and self._verdict.consistent
+        self.reason = ""
+        if converged and not ok:
+            self.reason = (f"ALIGNED withheld: innovations {self._verdict.nis_ratio:.1f}x their "
+                           "expected size (check lever arm, latency, mounting and noise)")
         if not ok:
             self._aligned_since = None
             self.state = AlignmentState.ALIGNING
@@ -57,7 +65,6 @@ class AlignmentMachine:
                 self._aligned_since = t
             self.state = (AlignmentState.ALIGNED if t - self._aligned_since >= p["aligned_hold_s"]
                           else AlignmentState.ALIGNING)
-        self.reason = ""
 
     def epoch(self, t: float, yaw_rad: float, f_enu, nis: float, m: int) -> None:
         """A healthy filter epoch for the verdict (VerdictMonitor.add)."""

@@ -27,14 +27,19 @@ class Pairing:
         #: (time of validity s, body rate FLU rad/s) of the latest master IMU samples.
         self._master_gyro: deque[tuple[float, tuple[float, float, float]]] = deque()
         self.timeout_s = p["master_timeout_s"]
+        #: the latest master rate's covariance (ImuSample.gyro_cov), None: not given.
+        self.master_gyro_cov = None
 
     def set_timeout(self, timeout_s: float) -> None:
         """``master_timeout_s``: staleness of the master and of its rate, s."""
         self.timeout_s = timeout_s
         self.master.max_gap_s = timeout_s
 
-    def add_master_gyro(self, t: float, gyro_flu: tuple[float, float, float]) -> None:
-        """A master IMU rate (FLU rad/s) stamped ``t`` (s, master clock, before the latency)."""
+    def add_master_gyro(self, t: float, gyro_flu: tuple[float, float, float],
+                        cov=None) -> None:
+        """A master IMU rate (FLU rad/s) stamped ``t`` (s, master clock, before the latency)
+        with its covariance (FLU 9 values, (rad/s)^2, or None: :attr:`master_gyro_cov`)."""
+        self.master_gyro_cov = cov
         hist = self._master_gyro
         t_valid = t - self.master.latency_s
         hist.append((t_valid, gyro_flu))

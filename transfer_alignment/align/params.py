@@ -137,6 +137,19 @@ PARAMETERS: tuple[Param, ...] = (
           "noise, deg/sqrt(h)", 0.0, 1e3, live=True, open_low=True),
     Param("accel_noise_ug_rt_hz", 10.0, "float", "slave accelerometer velocity random walk for "
           "the process noise, ug/sqrt(Hz)", 0.0, 1e6, live=True, open_low=True),
+    Param("noise_source", "messages", "str", "messages: R from the master's odometry (pose "
+          "orientation, twist linear) and IMU rate covariances plus the installation noise, Q "
+          "from the slave IMU covariances, each where the messages give them (else the "
+          "parameters above); parameters: the parameters only", live=True,
+          choices=("messages", "parameters")),
+    Param("installation_velocity_noise_m_s", 0.049, "float", "standard deviation of the "
+          "installation's own velocity match noise (lever-arm motion, flexure, vibration), "
+          "added to the master's velocity covariance from the messages, m/s (the default: "
+          "velocity_noise_m_s less a 0.01 m/s master)", 0.0, 100.0, live=True),
+    Param("installation_attitude_noise_deg", 0.0087, "float", "standard deviation of the "
+          "installation's own attitude match noise (flexure, vibration), added to the "
+          "master's attitude covariance from the messages, deg (the default: "
+          "attitude_noise_deg less a 0.005 deg master)", 0.0, 90.0, live=True),
     Param("init_position_std_m", 5.0, "float", "initial position error standard deviation, m",
           0.0, 1e6, open_low=True),
     Param("init_velocity_std_m_s", 0.1, "float", "initial velocity error standard deviation, "

@@ -2,7 +2,8 @@
 
 ``message_filters`` is not available on PyPI, and an approximate-time pairing would be wrong
 for a 200 Hz slave against a 10-50 Hz master anyway: the slave's stamp is the time of validity,
-so the master is interpolated to it (attitude by slerp, velocity and position linearly).
+so the master is interpolated to it (attitude by slerp, velocity and position linearly; the
+covariances of the messages linearly, :func:`_blend`).
 Master stamps are shifted by the configured latency first (``t_valid = stamp - latency``).
 """
 from __future__ import annotations
@@ -91,7 +92,7 @@ class MasterBuffer:
         if self._t[i] == t:
             s = self._samples[i]
             return MasterAt(t, np.asarray(s.q_flu_enu, float), np.asarray(s.v_enu, float),
-                            s.lat, s.lon, s.h)
+                            s.lat, s.lon, s.h, s.att_cov_enu, s.vel_cov_enu)
         t0, t1 = self._t[i - 1], self._t[i]
         if t1 - t0 > self.max_gap_s:
             return None
@@ -100,4 +101,14 @@ class MasterBuffer:
         q = slerp(np.asarray(s0.q_flu_enu, float), np.asarray(s1.q_flu_enu, float), u)
         v = (1.0 - u) * np.asarray(s0.v_enu, float) + u * np.asarray(s1.v_enu, float)
         return MasterAt(t, q, v, s0.lat + u * (s1.lat - s0.lat),
-                        s0.lon + u * (s1.lon - s0.lon), s0.h + u * (s1.h - s0.h))
+                        s0.lon + u * (s1.lon - s0.lon), s0.h + u * (s1.h - s0.h),
+                        _blend(s0.att_cov_enu, s1.att_cov_enu, u),
+                        _blend(s0.vel_cov_enu, s1.vel_cov_enu, u))
+
+
+def _blend(c0, c1, u: float):
+    """The covariance of an interpolated value as the messages give it: (1 - u) c0 + u c1 (the
+    message's own where both agree; not reduced by the averaging), None unless both given."""
+    if c0 is None or c1 is None:
+        return None
+    return (1.0 - u) * np.asarray(c0, float) + u * np.asarray(c1, float)

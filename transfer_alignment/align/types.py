@@ -27,6 +27,11 @@ class ImuSample(NamedTuple):
     t: float
     gyro_flu: np.ndarray
     accel_flu: np.ndarray
+    #: per-sample covariances of the rate ((rad/s)^2) and specific force ((m/s^2)^2), FLU,
+    #: 3x3 row-major (9 values, REP-145); None when the message gives none (absent, all
+    #: zero or marked -1).
+    gyro_cov: tuple | None = None
+    accel_cov: tuple | None = None
 
 
 class MasterNavSample(NamedTuple):
@@ -39,6 +44,10 @@ class MasterNavSample(NamedTuple):
     lat: float
     lon: float
     h: float
+    #: covariance of the attitude error as a small rotation about the ENU axes (rad^2) and of
+    #: the ENU velocity ((m/s)^2), 3x3 arrays; None when the message gives none.
+    att_cov_enu: np.ndarray | None = None
+    vel_cov_enu: np.ndarray | None = None
 
 
 @dataclass

@@ -12,6 +12,7 @@ four scores, each in [0, 1], and the quality index is their minimum:
 - consistency: the mean normalised innovation squared over the last ``WINDOW_S`` seconds
   against its expected value m (the number of measurements): 1 up to 2 m, falling to 0 at 10 m
   (innovations that large mean an unmodelled effect: lever arm, latency, mounting, flexure);
+  ALIGNED needs it at 1 (align/machine.py);
 - heading change: the span of the yaw seen since the start, against ``HEADING_CHANGE_DEG``;
 - horizontal acceleration: the largest horizontal specific-force magnitude seen (gravity
   removed by the level frame), against ``HORIZONTAL_ACCEL_M_S2``.
@@ -30,6 +31,10 @@ HEADING_CHANGE_DEG = 30.0
 HORIZONTAL_ACCEL_M_S2 = 1.0
 #: Window of the innovation consistency check, s.
 WINDOW_S = 10.0
+#: Mean NIS per measurement over the window up to which the innovations are consistent with
+#: the filter's matrix (score 1; ALIGNED needs it, align/machine.py), and where the score is 0.
+NIS_CONSISTENT = 2.0
+NIS_INCONSISTENT = 10.0
 
 
 @dataclass(frozen=True)
@@ -75,6 +80,19 @@ class VerdictMonitor:
             self._nis.popleft()
 
     @property
+    def nis_ratio(self) -> float:
+        """Mean NIS per measurement over the last ``WINDOW_S`` s (nan before an update)."""
+        if not self._nis:
+            return math.nan
+        return sum(n / m for _, n, m in self._nis) / len(self._nis)
+
+    @property
+    def consistent(self) -> bool:
+        """The window's innovations consistent with the filter's matrix (at most
+        ``NIS_CONSISTENT`` times their expected size; False before an update)."""
+        return self.nis_ratio <= NIS_CONSISTENT
+
+    @property
     def heading_change_deg(self) -> float:
         """Span of the yaw seen so far, deg."""
         return math.degrees(self._yaw_max - self._yaw_min)
@@ -86,11 +104,9 @@ class VerdictMonitor:
                   params["aligned_yaw_std_arcmin"] / max(std_yaw_arcmin, 1e-12),
                   params["aligned_gyro_std_deg_h"] / max(std_gyro_deg_h, 1e-12))
         convergence = min(1.0, *ratios)
-        if self._nis:
-            mean_ratio = sum(n / m for _, n, m in self._nis) / len(self._nis)
-            consistency = min(1.0, max(0.0, (10.0 - mean_ratio) / 8.0))
-        else:
-            mean_ratio, consistency = math.nan, 0.0
+        mean_ratio = self.nis_ratio
+        consistency = (0.0 if math.isnan(mean_ratio) else min(1.0, max(0.0, (
+            NIS_INCONSISTENT - mean_ratio) / (NIS_INCONSISTENT - NIS_CONSISTENT))))
         heading = min(1.0, self.heading_change_deg / HEADING_CHANGE_DEG)
         acceleration = min(1.0, self._accel_max / HORIZONTAL_ACCEL_M_S2)
         advice = []

@@ -172,15 +172,70 @@ def imu_from_msg(msg, frd: bool = False) -> ImuSample:
     numpy on the per-sample path)."""
     w, a = msg.angular_velocity, msg.linear_acceleration
     t = stamp_to_s(msg.header.stamp)
+    gc = imu_covariance(msg.angular_velocity_covariance, frd)
+    ac = imu_covariance(msg.linear_acceleration_covariance, frd)
     if frd:
-        return ImuSample(t, (w.x, -w.y, -w.z), (a.x, -a.y, -a.z))
-    return ImuSample(t, (w.x, w.y, w.z), (a.x, a.y, a.z))
+        return ImuSample(t, (w.x, -w.y, -w.z), (a.x, -a.y, -a.z), gc, ac)
+    return ImuSample(t, (w.x, w.y, w.z), (a.x, a.y, a.z), gc, ac)
+
+
+# Covariances of the messages (the one decoder of them: a bulk decoder fills the same fields
+# through these functions).  "Given" means: finite, not all zero, not marked -1 (REP-145), no
+# negative variance; anything else is "not given" (None) and the aligner falls back to its
+# noise parameters.
+#: FRD <-> FLU and NED <-> ENU as axis maps (symmetric, their own inverses).
+_FRD_FLU = np.diag([1.0, -1.0, -1.0])
+_NED_ENU = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+
+
+def given_covariance(values, n: int, first: int) -> np.ndarray | None:
+    """The 3x3 block at rows/columns ``first:first + 3`` of a row-major n*n covariance, or
+    None when it is not given (module comment above)."""
+    try:
+        c = np.asarray(values, dtype=float).reshape(n, n)[first:first + 3, first:first + 3]
+    except (TypeError, ValueError):
+        return None
+    d = np.diag(c)
+    if c[0, 0] == -1.0 or not np.isfinite(c).all() or not c.any() or (d < 0.0).any():
+        return None
+    return 0.5 * (c + c.T)
+
+
+def imu_covariance(values, frd: bool = False) -> tuple | None:
+    """A sensor_msgs/Imu 3x3 covariance (per-sample variance) in FLU as 9 floats, row-major,
+    or None when not given; ``frd``: the message's axes are FRD."""
+    if not any(values):  # the common "unknown" (all zero) without numpy
+        return None
+    c = given_covariance(values, 3, 0)
+    if c is None:
+        return None
+    if frd:
+        c = _FRD_FLU @ c @ _FRD_FLU
+    return tuple(c.ravel().tolist())
+
+
+def odometry_covariances(odom, q_flu_enu, ned: bool = False):
+    """(attitude, velocity) covariances of a master nav_msgs/Odometry in ENU (3x3 each, or
+    None when not given): the pose's orientation block (rotations about the world x, y, z
+    axes, rad^2; NED world axes mapped to ENU with ``ned``) and the twist's linear block
+    (body axes, (m/s)^2; FRD mapped to FLU with ``ned``) rotated by the attitude ``q_flu_enu``
+    (FLU -> ENU): C P C^T."""
+    att = given_covariance(odom.pose.covariance, 6, 3)
+    vel = given_covariance(odom.twist.covariance, 6, 0)
+    if att is not None and ned:
+        att = _NED_ENU @ att @ _NED_ENU.T
+    if vel is not None:
+        if ned:
+            vel = _FRD_FLU @ vel @ _FRD_FLU
+        C = np.array([quat_rotate(q_flu_enu, e) for e in np.eye(3)]).T
+        vel = C @ vel @ C.T
+    return att, vel
 
 
 def master_nav_from_msgs(odom, fix, ned: bool = False) -> MasterNavSample:
     """nav_msgs/Odometry (attitude, body-frame twist) + sensor_msgs/NavSatFix (WGS-84 position)
-    -> MasterNavSample at the odometry's stamp, quaternion and velocity as tuples of floats.
-    ``ned=True``: the odometry is NED world / FRD body.  The orientation is normalised; check
+    -> MasterNavSample at the odometry's stamp, quaternion and velocity as tuples of floats,
+    the covariances of :func:`odometry_covariances`.  ``ned=True``: the odometry is NED world / FRD body.  The orientation is normalised; check
     it first with :func:`check_odometry`."""
     q = _unit_quat(odom.pose.pose.orientation)
     tl = odom.twist.twist.linear
@@ -188,10 +243,11 @@ def master_nav_from_msgs(odom, fix, ned: bool = False) -> MasterNavSample:
     if ned:
         q = quat_flu_enu_from_frd_ned(q)
         v_body = frd_to_flu(*v_body)
-    # t, q_flu_enu, v_enu, lat, lon, h
+    att_cov, vel_cov = odometry_covariances(odom, q, ned)
+    # t, q_flu_enu, v_enu, lat, lon, h, covariances
     return MasterNavSample(stamp_to_s(odom.header.stamp), q, quat_rotate(q, v_body),
                            math.radians(fix.latitude), math.radians(fix.longitude),
-                           float(fix.altitude))
+                           float(fix.altitude), att_cov, vel_cov)
 
 
 def position_enu_from_odometry(odom, ned: bool = False) -> np.ndarray:
