@@ -366,6 +366,9 @@ class Aligner:
         m, gyro_m = (None, None) if loop.free_inertial else self._pairing.pair(tm, blocked)
         loop.master_gyro_cov = None if gyro_m is None else self._pairing.master_gyro_cov
         ep = loop.epoch(t, m, gyro_m)
+        if ep.f_enu is not None and ep.failure is None:
+            # The verdict first: ALIGNED tests the window with this epoch's innovations.
+            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, em.N_MEAS)
         if ep.coasted:
             machine.coasted(t, self._pairing.coast_reason(tm, blocked))
         elif m is not None and ep.failure is None:
@@ -373,7 +376,6 @@ class Aligner:
         if ep.failure:
             return self._fail(t, *ep.failure)
         if ep.f_enu is not None:
-            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, em.N_MEAS)
             if p["align_duration_s"] > 0.0 and t - loop.t_start >= p["align_duration_s"]:
                 loop.end_alignment()
                 machine.free_inertial()

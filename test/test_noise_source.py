@@ -1,0 +1,286 @@
+"""Noise from the messages (R from the master's odometry and IMU covariances plus the
+installation's own, Q from the slave IMU's), the parameters as the fallback and the override;
+ALIGNED only with consistent innovations; the reported misalignment std inherits the master's."""
+import math
+
+import numpy as np
+import pytest
+from nav_msgs.msg import Odometry
+from scipy.spatial.transform import Rotation
+from sensor_msgs.msg import Imu
+
+from transfer_alignment.align import params as P
+from transfer_alignment.align.loop import measurement_noise, process_noise
+from transfer_alignment.align.types import AlignmentState, MasterNavSample
+from transfer_alignment.eval import run
+from transfer_alignment.model import error_model as em
+from transfer_alignment.nav import attitude as att
+from transfer_alignment.ros import convert as C
+from transfer_alignment.sim import load_scenario, simulate
+
+DEG = math.pi / 180
+ARCMIN = DEG / 60
+rng = np.random.default_rng(7)
+
+
+def _spd(scale):
+    """A random symmetric positive definite 3x3 matrix of size ``scale``."""
+    a = rng.normal(size=(3, 3))
+    return scale * (a @ a.T + 0.1 * np.eye(3))
+
+
+def _odometry(q_xyzw, pose_cov=None, twist_cov=None):
+    msg = Odometry()
+    msg.pose.pose.orientation.x, msg.pose.pose.orientation.y, msg.pose.pose.orientation.z, \
+        msg.pose.pose.orientation.w = map(float, q_xyzw)
+    if pose_cov is not None:
+        msg.pose.covariance = np.asarray(pose_cov, float).ravel()
+    if twist_cov is not None:
+        msg.twist.covariance = np.asarray(twist_cov, float).ravel()
+    return msg
+
+
+def _block6(block, first):
+    c = np.zeros((6, 6))
+    c[first:first + 3, first:first + 3] = block
+    return c
+
+
+# ---------------------------------------------------------------------------- the messages
+def _with(index, value, n=3):
+    c = np.eye(n).ravel() * 1e-6
+    c[index] = value
+    return c
+
+
+@pytest.mark.parametrize("values, n, first", [
+    (np.zeros(9), 3, 0), (np.r_[-1.0, np.zeros(8)], 3, 0), (_with(4, np.nan), 3, 0),
+    (_with(8, -1e-6), 3, 0), (np.zeros(36), 6, 3), (_with(28, -1e-6, 6), 6, 3),
+    (_with(0, -1.0, 6), 6, 0), ("not numbers", 3, 0), (np.ones(8), 3, 0)])
+def test_covariances_absent_zero_marked_nan_or_negative_are_not_given(values, n, first):
+    assert C.given_covariance(values, n, first) is None
+    given = np.eye(n).ravel() * 1e-6
+    np.testing.assert_array_equal(C.given_covariance(given, n, first), 1e-6 * np.eye(3))
+
+
+def test_a_given_covariance_is_its_block():
+    full = np.arange(36.0).reshape(6, 6)
+    full = full + full.T + 100 * np.eye(6)
+    np.testing.assert_array_equal(C.given_covariance(full.ravel(), 6, 3), full[3:, 3:])
+    np.testing.assert_array_equal(C.given_covariance(full.ravel(), 6, 0), full[:3, :3])
+
+
+def test_twist_covariance_is_rotated_from_the_body_to_enu():
+    q = Rotation.from_euler("ZYX", [40.0, 5.0, -20.0], degrees=True)
+    cov_body = _spd(1e-4)
+    _, vel = C.odometry_covariances(_odometry(q.as_quat(), twist_cov=_block6(cov_body, 0)),
+                                    q.as_quat())
+    # Independent construction: body-frame velocity errors drawn from cov_body, each rotated
+    # to ENU by scipy, their sample covariance.
+    e_body = rng.multivariate_normal(np.zeros(3), cov_body, size=200_000)
+    e_enu = q.apply(e_body)
+    np.testing.assert_allclose(vel, np.cov(e_enu.T), rtol=0.02, atol=0.02 * cov_body.max())
+    # A forward-only velocity error is an error along the body's forward axis in ENU.
+    fwd = np.diag([4e-4, 0.0, 0.0])
+    _, vel = C.odometry_covariances(_odometry(q.as_quat(), twist_cov=_block6(fwd, 0)),
+                                    q.as_quat())
+    f = q.apply([1.0, 0.0, 0.0])
+    np.testing.assert_allclose(vel, 4e-4 * np.outer(f, f), atol=1e-15)
+
+
+def test_ned_frd_covariances_map_to_enu_flu_axes():
+    q_frd_ned = Rotation.from_euler("ZYX", [30.0, 0.0, 0.0], degrees=True).as_quat()
+    q_flu_enu = C.quat_flu_enu_from_frd_ned(q_frd_ned)
+    # The variance of a rotation about north (NED x) is one about north (ENU y); one of the
+    # velocity along FRD y (right) is along the FLU -y axis, i.e. the body's right in ENU.
+    pose = _block6(np.diag([9e-8, 0.0, 0.0]), 3)
+    twist = _block6(np.diag([0.0, 4e-4, 0.0]), 0)
+    att_enu, vel = C.odometry_covariances(_odometry(q_frd_ned, pose, twist), q_flu_enu, ned=True)
+    np.testing.assert_allclose(att_enu, np.diag([0.0, 9e-8, 0.0]), atol=1e-20)
+    right = Rotation.from_quat(q_flu_enu).apply([0.0, -1.0, 0.0])
+    np.testing.assert_allclose(vel, 4e-4 * np.outer(right, right), atol=1e-15)
+
+
+def test_imu_message_covariances_reach_the_sample_in_flu():
+    msg = Imu()
+    g = np.diag([1e-8, 2e-8, 3e-8])
+    msg.angular_velocity_covariance = g.ravel()
+    s = C.imu_from_msg(msg)
+    np.testing.assert_array_equal(np.reshape(s.gyro_cov, (3, 3)), g)
+    assert s.accel_cov is None                       # all zero: unknown
+    g[0, 1] = g[1, 0] = 5e-9
+    msg.angular_velocity_covariance = g.ravel()
+    s = C.imu_from_msg(msg, frd=True)                # FRD y, z flip: the x-y term changes sign
+    assert s.gyro_cov[1] == -5e-9 and s.gyro_cov[4] == 2e-8
+    msg.linear_acceleration_covariance[0] = -1.0
+    assert C.imu_from_msg(msg).accel_cov is None
+
+
+# ---------------------------------------------------------------------------- R and Q
+def _master(att_cov=None, vel_cov=None):
+    return MasterNavSample(0.0, np.array([0.0, 0.0, 0.0, 1.0]), np.zeros(3), 0.6, 0.2, 100.0,
+                           att_cov, vel_cov)
+
+
+def test_measurement_noise_falls_back_to_the_parameters_block_by_block():
+    p = P.validate({})
+    R_par, src = measurement_noise(p)
+    sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+    np.testing.assert_array_equal(R_par, np.diag([sv**2, sv**2, sa**2, sa**2, sa**2]))
+    assert src == "parameters"
+    assert measurement_noise(p, _master())[1] == "parameters"
+    V = _spd(1e-4)
+    R, src = measurement_noise(p, _master(vel_cov=V), np.eye(3))
+    iv = p["installation_velocity_noise_m_s"]
+    np.testing.assert_allclose(R[:2, :2], V[:2, :2] + iv**2 * np.eye(2))
+    np.testing.assert_array_equal(R[2:, 2:], R_par[2:, 2:])
+    assert src == "mixed"
+    A = _spd(1e-8)
+    R, src = measurement_noise(p, _master(A, V), np.eye(3))
+    assert src == "messages"
+    ia = p["installation_attitude_noise_deg"] * DEG
+    np.testing.assert_allclose(R[2:, 2:], A + ia**2 * np.eye(3))
+    # The override: the parameters even when the messages give covariances.
+    R, src = measurement_noise(P.validate({"noise_source": "parameters"}), _master(A, V))
+    np.testing.assert_array_equal(R, R_par)
+    assert src == "parameters"
+
+
+def test_euler_attitude_noise_is_the_master_rotation_mapped_by_finite_differences():
+    """R of the Euler residual from the master's rotation covariance about the ENU axes: the
+    residual's change under small rotations of the master about E, N, U (finite differences)
+    maps the covariance, whatever the project's Jacobian says."""
+    C_slave = att.dcm_rfu_from_flu(Rotation.from_euler("ZYX", [70.0, 8.0, -25.0],
+                                                       degrees=True).as_matrix())
+    C_master = C_slave.copy()
+    h = 1e-7
+    J = np.empty((3, 3))
+    for i in range(3):
+        d = np.zeros(3)
+        d[i] = h
+        J[:, i] = (em.attitude_residual(C_slave, att.dcm_from_rotvec(d) @ C_master)
+                   - em.attitude_residual(C_slave, att.dcm_from_rotvec(-d) @ C_master)) / (2 * h)
+    A = _spd(1e-8)
+    p = P.validate({"installation_attitude_noise_deg": 0.0})
+    _, H = em.measurement(C_slave, np.zeros(3), C_master, np.zeros(3), "euler")
+    R, _ = measurement_noise(p, _master(A, None), H[2:5, 4:7])
+    np.testing.assert_allclose(R[2:, 2:], J @ A @ J.T, rtol=1e-5)
+
+
+def test_process_noise_from_the_slave_covariance_is_variance_times_interval():
+    p = P.validate({})
+    Q_par, src = process_noise(p)
+    assert src == "parameters"
+    dt = 0.005
+    g = np.diag([1.0, 2.0, 3.0]) * 1e-9          # FLU per-sample variances, (rad/s)^2
+    a = np.diag([4.0, 5.0, 6.0]) * 1e-6
+    Q, src = process_noise(p, tuple(a.ravel()), tuple(g.ravel()), dt)
+    assert src == "messages"
+    # RFU = (-y, x, z) of FLU: the variances of x and y swap.
+    np.testing.assert_allclose(np.diag(Q), np.r_[5, 4, 6, 2 * 1e-3, 1e-3, 3 * 1e-3] * 1e-6 * dt)
+    # ARW N from sigma = N sqrt(f_s): 0.01 deg/sqrt(h) at 200 Hz is sigma^2 dt = N^2.
+    N = 0.01 * DEG / 60.0
+    Q, _ = process_noise(p, None, (N**2 / dt, 0, 0, 0, N**2 / dt, 0, 0, 0, N**2 / dt), dt)
+    np.testing.assert_allclose(np.diag(Q)[3:], N**2)
+    np.testing.assert_array_equal(Q[:3, :3], Q_par[:3, :3])
+    assert process_noise(P.validate({"noise_source": "parameters"}), tuple(a.ravel()),
+                         tuple(g.ravel()), dt)[1] == "parameters"
+
+
+# ---------------------------------------------------------------------------- the aligner
+@pytest.fixture(scope="module")
+def flight():
+    sc = load_scenario("short")
+    sc["master_nav"] = "truth"
+    return simulate(sc, group=1)
+
+
+def _events(flight, slave_cov=None, att_cov=None, vel_cov=None):
+    """The flight's events with the covariances put on the samples (None: as simulated)."""
+    for kind, s in run.flight_events(flight):
+        if kind == "slave_imu" and slave_cov is not None:
+            s = s._replace(gyro_cov=slave_cov[0], accel_cov=slave_cov[1])
+        elif kind == "master_nav" and att_cov is not None:
+            s = s._replace(att_cov_enu=att_cov, vel_cov_enu=vel_cov)
+        yield kind, s
+
+
+def _align(flight, events, **params):
+    from transfer_alignment.align.aligner import Aligner
+
+    p = run.installation_params(flight.truth)
+    p.update(params)
+    return Aligner(run.load_params(None, p)).run(events)
+
+
+def _aligned(outputs):
+    return [o for o in outputs if o.state == AlignmentState.ALIGNED]
+
+
+@pytest.fixture(scope="module")
+def good(flight):
+    return _align(flight, _events(flight))
+
+
+def test_message_covariances_equal_to_the_parameters_give_the_same_alignment(flight):
+    p = P.validate({})
+    dt = float(np.median(np.diff(flight.slave.t)))
+    arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0
+    vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665
+    slave_cov = (tuple((arw**2 / dt * np.eye(3)).ravel()), tuple((vrw**2 / dt * np.eye(3)).ravel()))
+    sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+    common = dict(attitude_measurement="dcm", installation_velocity_noise_m_s=0.0,
+                  installation_attitude_noise_deg=0.0)
+    ref = _align(flight, _events(flight), **common)
+    same = _align(flight, _events(flight, slave_cov, sa**2 * np.eye(3), sv**2 * np.eye(3)),
+                  **common)
+    assert ref[-1].diagnostics["process_noise_source"] == "parameters"
+    assert ref[-1].diagnostics["measurement_noise_source"] == "parameters"
+    assert same[-1].diagnostics["process_noise_source"] == "messages"
+    assert same[-1].diagnostics["measurement_noise_source"] == "messages"
+    assert len(ref) == len(same)
+    np.testing.assert_allclose(same[-1].gyro_bias_flu, ref[-1].gyro_bias_flu, rtol=1e-6,
+                               atol=1e-12)
+    np.testing.assert_allclose(same[-1].phi_enu, ref[-1].phi_enu, rtol=1e-6, atol=1e-12)
+    # A ten times noisier slave, as its messages say: its drift estimate is less certain.
+    coarse = tuple(100 * np.asarray(slave_cov[0])), slave_cov[1]
+    noisy = _align(flight, _events(flight, coarse), **common)
+    k = max(i for i, o in enumerate(noisy) if o.state != AlignmentState.FREE_INERTIAL)
+    assert noisy[k].gyro_bias_std_flu.max() > 1.5 * same[k].gyro_bias_std_flu.max()
+    # The override ignores them.
+    over = _align(flight, _events(flight, coarse), noise_source="parameters", **common)
+    np.testing.assert_array_equal(over[-1].gyro_bias_flu, ref[-1].gyro_bias_flu)
+    assert over[-1].diagnostics["process_noise_source"] == "parameters"
+
+
+def test_the_misalignment_std_inherits_the_masters_attitude_variance(flight, good):
+    var = (0.3 * ARCMIN) ** 2
+    base = good       # no covariance on the samples: the parameters' R
+    given = _align(flight, _events(flight, att_cov=var * np.eye(3), vel_cov=None),
+                   noise_source="parameters")   # the same filter, only the reporting differs
+    k = max(i for i, o in enumerate(base) if o.state != AlignmentState.FREE_INERTIAL)
+    np.testing.assert_allclose(given[k].phi_std ** 2, base[k].phi_std ** 2 + var, rtol=1e-9)
+    np.testing.assert_array_equal(given[k].gyro_bias_std_flu, base[k].gyro_bias_std_flu)
+
+
+#: The lever arm (about 6 m) ignored: never consistent.  Noise parameters ten times too
+#: small for the simulated slave: inconsistent in some windows.
+WRONG = {"lever arm": dict(lever_arm_m=[0.0, 0.0, 0.0]),
+         "noise": dict(velocity_noise_m_s=0.0005, attitude_noise_deg=0.00005,
+                       gyro_noise_deg_rt_h=0.0005, accel_noise_ug_rt_hz=1.0)}
+
+
+@pytest.mark.parametrize("wrong", sorted(WRONG))
+def test_aligned_is_withheld_while_the_innovations_are_inconsistent(flight, good, wrong):
+    assert _aligned(good)
+    assert np.all(np.abs(flight.truth.lever_arm_m) > 0.2)
+    bad = _align(flight, _events(flight), **WRONG[wrong])
+    withheld = [o for o in bad if o.reason.startswith("ALIGNED withheld: innovations")]
+    assert withheld and all(o.state == AlignmentState.ALIGNING for o in withheld)
+    assert all("innovations" in o.advice and o.quality < 1.0 for o in withheld)
+    # ALIGNED never with the verdict's innovation advice (the same window decides both).
+    assert not any("innovations" in o.advice for o in _aligned(bad) + _aligned(good))
+    # Withheld only for the innovations: converged by the std thresholds.
+    assert not any("not converged" in o.advice for o in withheld)
+    if wrong == "lever arm":
+        assert not _aligned(bad)
