@@ -1,7 +1,12 @@
 """Noise from the messages (R from the master's odometry and IMU covariances plus the
 installation's own, Q from the slave IMU's), the parameters as the fallback and the override;
 ALIGNED only with consistent innovations; the reported misalignment std inherits the master's."""
+import json
 import math
+import os
+import subprocess
+import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -284,3 +289,49 @@ def test_aligned_is_withheld_while_the_innovations_are_inconsistent(flight, good
     assert not any("not converged" in o.advice for o in withheld)
     if wrong == "lever arm":
         assert not _aligned(bad)
+
+
+# ---------------------------------------------------------------------------- the referee
+#: The referee beside the repository (../shared/referee), or where REFEREE_DIR says.
+REFEREE = Path(os.environ.get("REFEREE_DIR")
+               or Path(__file__).resolve().parents[1].parent / "shared" / "referee")
+#: A 30 s alignment, 5 s after it (a few seconds of generation), the seed's flight.
+SHORT = ["--align-s", "30", "--nav-s", "5"]
+
+
+@pytest.mark.skipif(not (REFEREE / "gen.py").is_file(),
+                    reason=f"the referee is absent (expected at {REFEREE})")
+@pytest.mark.parametrize("scenario", [
+    "nominal",
+    # The paper's 12 states know nothing of the slave-only flexure (0.05 deg, about 3 arcmin
+    # rms) and the Markov drift: their stds do not cover them (model flex21 would).
+    pytest.param("disturbed", marks=pytest.mark.xfail(
+        strict=True, reason="flexure and Markov drift are outside the 12-state model"))])
+def test_referee_errors_at_align_end_are_within_three_reported_sigma(tmp_path, scenario):
+    """A referee flight (its own generator, conventions and noise, covariances in its
+    messages): at align end every misalignment and gyro drift error (the scorer's, against
+    the effective drift when it gives one) is within 3 of the reported standard deviations."""
+    from transfer_alignment.bag import align
+
+    flight = tmp_path / "flight"
+    subprocess.run([sys.executable, str(REFEREE / "gen.py"), "--out", str(flight), "--seed",
+                    "31", "--scenario", scenario, *SHORT], cwd=REFEREE, check=True,
+                   capture_output=True)
+    truth = json.loads((flight / "truth.json").read_text())
+    res = align.align_bag(flight / "bag", tmp_path / "out",
+                          {"lever_arm_m": truth["lever_arm_m"],
+                           "align_duration_s": truth["config"]["align_s"]},
+                          {"master_frame": "master_imu", "slave_frame": "slave_imu"})
+    score = json.loads(subprocess.run(
+        [sys.executable, str(REFEREE / "score.py"), str(flight), str(tmp_path / "out")],
+        cwd=REFEREE, check=True, capture_output=True, text=True).stdout)["align_end"]
+    end = [o for o in res.outputs if o.state != AlignmentState.FREE_INERTIAL][-1]
+    assert end.diagnostics["measurement_noise_source"] == "messages"
+    assert end.diagnostics["process_noise_source"] == "messages"
+    e_att = np.array([score["attitude_error_arcmin"][k] for k in ("phi_E", "phi_N", "phi_U")])
+    gyro = score.get("gyro_bias_error_vs_effective_dph", score["gyro_bias_error_dph"])
+    e_gyro = np.array([gyro[k] for k in "xyz"])
+    sd_att = end.phi_std / ARCMIN
+    sd_gyro = end.gyro_bias_std_flu / (DEG / 3600)
+    assert np.all(np.abs(e_att) <= 3 * sd_att), (e_att, sd_att)
+    assert np.all(np.abs(e_gyro) <= 3 * sd_gyro), (e_gyro, sd_gyro)
