@@ -72,6 +72,21 @@
     # slave accelerometer velocity random walk for the process noise, ug/sqrt(Hz).
     # Range (0, 1e+06]. Live: may change while running.
     accel_noise_ug_rt_hz: 10.0
+    # messages: R from the master's odometry (pose orientation, twist linear) and IMU rate
+    # covariances plus the installation noise, Q from the slave IMU covariances, each where the
+    # messages give them (else the parameters above); parameters: the parameters only.
+    # One of: messages | parameters. Live: may change while running.
+    noise_source: messages
+    # standard deviation of the installation's own velocity match noise (lever-arm motion,
+    # flexure, vibration), added to the master's velocity covariance from the messages, m/s (the
+    # default: velocity_noise_m_s less a 0.01 m/s master).
+    # Range [0, 100]. Live: may change while running.
+    installation_velocity_noise_m_s: 0.049
+    # standard deviation of the installation's own attitude match noise (flexure, vibration),
+    # added to the master's attitude covariance from the messages, deg (the default:
+    # attitude_noise_deg less a 0.005 deg master).
+    # Range [0, 90]. Live: may change while running.
+    installation_attitude_noise_deg: 0.0087
     # initial position error standard deviation, m.
     # Range (0, 1e+06]. Fixed after start-up.
     init_position_std_m: 5.0
