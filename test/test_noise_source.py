@@ -335,3 +335,29 @@ def test_referee_errors_at_align_end_are_within_three_reported_sigma(tmp_path, s
     sd_gyro = end.gyro_bias_std_flu / (DEG / 3600)
     assert np.all(np.abs(e_att) <= 3 * sd_att), (e_att, sd_att)
     assert np.all(np.abs(e_gyro) <= 3 * sd_gyro), (e_gyro, sd_gyro)
+
+
+def test_master_rate_covariance_enters_the_velocity_through_the_lever_arm():
+    """C_m [r x] G [r x]^T C_m^T against master rates drawn from G through slave_point."""
+    from types import SimpleNamespace
+
+    from transfer_alignment.align.loop import ErrorStateLoop, slave_point
+
+    r = np.array([3.0, -2.0, 0.5])
+    G = _spd(1e-6)
+    C_m = Rotation.from_euler("ZYX", [120.0, 4.0, 15.0], degrees=True).as_matrix()
+    loop = SimpleNamespace(_lever_arm_m=r, master_gyro_cov=tuple(G.ravel()))
+    cov = ErrorStateLoop._lever_arm_cov(loop, C_m)
+    m = _master()
+    w0 = np.array([0.1, -0.05, 0.2])
+    v = np.array([slave_point(m, C_m, w0 + dw, r)[0]
+                  for dw in rng.multivariate_normal(np.zeros(3), G, size=20_000)])
+    np.testing.assert_allclose(cov, np.cov(v.T), rtol=0.05, atol=0.05 * np.abs(cov).max())
+    assert ErrorStateLoop._lever_arm_cov(SimpleNamespace(_lever_arm_m=np.zeros(3),
+                                                         master_gyro_cov=loop.master_gyro_cov),
+                                         C_m) is None
+    p = P.validate({})
+    R, _ = measurement_noise(p, _master(vel_cov=np.zeros((3, 3)) + 1e-6 * np.eye(3)),
+                             np.eye(3), cov)
+    iv = p["installation_velocity_noise_m_s"]
+    np.testing.assert_allclose(R[:2, :2], 1e-6 * np.eye(2) + iv**2 * np.eye(2) + cov[:2, :2])

@@ -235,8 +235,8 @@ def odometry_covariances(odom, q_flu_enu, ned: bool = False):
 def master_nav_from_msgs(odom, fix, ned: bool = False) -> MasterNavSample:
     """nav_msgs/Odometry (attitude, body-frame twist) + sensor_msgs/NavSatFix (WGS-84 position)
     -> MasterNavSample at the odometry's stamp, quaternion and velocity as tuples of floats,
-    the covariances of :func:`odometry_covariances`.  ``ned=True``: the odometry is NED world / FRD body.  The orientation is normalised; check
-    it first with :func:`check_odometry`."""
+    the covariances of :func:`odometry_covariances`.  ``ned=True``: the odometry is NED world
+    / FRD body.  The orientation is normalised; check it first with :func:`check_odometry`."""
     q = _unit_quat(odom.pose.pose.orientation)
     tl = odom.twist.twist.linear
     v_body = (float(tl.x), float(tl.y), float(tl.z))
