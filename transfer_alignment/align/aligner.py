@@ -205,7 +205,7 @@ class Aligner:
         if guards.master_frame_reason:
             pairing.clear_master_gyro()
         else:
-            pairing.add_master_gyro(s.t, s.gyro_flu)
+            pairing.add_master_gyro(s.t, s.gyro_flu, s.gyro_cov)
         fault = guards.check_master_gravity(s.t, s.accel_flu)
         if fault:
             pairing.master.clear()
@@ -258,19 +258,24 @@ class Aligner:
 
     @property
     def reason(self) -> str:
-        """Why the state is what it is ('' when ALIGNING / ALIGNED / FREE_INERTIAL)."""
+        """Why the state is what it is ('' when ALIGNED / FREE_INERTIAL, and when ALIGNING
+        unless ALIGNED is withheld for inconsistent innovations)."""
         return self._machine.reason
 
     def diagnostics(self) -> dict:
         """Counters, their "<counter>_last" texts, ``clock_offset_s`` (master stamp minus the
         latest slave stamp at the master's arrival, once measured) and the running filter's
-        event counts (filters/base.py COUNT_KEYS)."""
+        event counts (filters/base.py COUNT_KEYS), and where the running loop's process and
+        measurement noise come from (``process_noise_source``, ``measurement_noise_source``:
+        messages, parameters or mixed; align/loop.py)."""
         out: dict = dict(self._log.counters)
         out.update(self._log.last)
         if self._guards.clock_offset_s is not None:
             out["clock_offset_s"] = self._guards.clock_offset_s
-        if self.loop is not None and self.loop.last_diag is not None:
-            out.update(self.loop.last_diag.counts)
+        if self.loop is not None:
+            out.update(self.loop.noise_sources)
+            if self.loop.last_diag is not None:
+                out.update(self.loop.last_diag.counts)
         return out
 
     # ------------------------------------------------------------------ internals
@@ -364,10 +369,14 @@ class Aligner:
         blocked = self._guards.master_blocked()
         pairing = self._pairing
         m, gyro_m = (None, None) if loop.free_inertial else pairing.pair(tm, blocked)
+        loop.master_gyro_cov = None if gyro_m is None else pairing.master_gyro_cov
         timing = None if m is None else pairing.timing_reference(tm - 0.5 * loop.last_dt)
         ep = loop.epoch(t, m, gyro_m, timing)
         if ep.rates is not None:
             machine.rates(*ep.rates)
+        if ep.f_enu is not None and ep.failure is None:
+            # The verdict first: ALIGNED tests the window with this epoch's innovations.
+            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, loop.layout.n_meas)
         if ep.coasted:
             machine.coasted(t, pairing.coast_reason(tm, blocked))
         elif m is not None and ep.failure is None:
@@ -375,7 +384,6 @@ class Aligner:
         if ep.failure:
             return self._fail(t, *ep.failure)
         if ep.f_enu is not None:
-            machine.epoch(t, ep.yaw, ep.f_enu, ep.nis, loop.layout.n_meas)
             if p["align_duration_s"] > 0.0 and t - loop.t_start >= p["align_duration_s"]:
                 loop.end_alignment()
                 machine.free_inertial()

@@ -99,15 +99,72 @@ def flexure_rfu(p: dict) -> tuple[np.ndarray, np.ndarray]:
             np.abs(att.flu_to_rfu(p["flexure_beta_rad_s"])))
 
 
-def process_noise(p: dict) -> np.ndarray:
-    """Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s)."""
+#: FLU -> RFU axes, (x, y, z)_rfu = (-y, x, z)_flu.
+_RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
+
+
+def _flu_cov_rfu(cov9) -> np.ndarray:
+    """A 3x3 covariance given row-major in FLU (9 values) in RFU axes."""
+    c = np.asarray(cov9, dtype=float).reshape(3, 3)
+    return _RFU_FLU @ c @ _RFU_FLU.T
+
+
+def process_noise(p: dict, accel_cov=None, gyro_cov=None, dt_s: float = 0.0):
+    """(Qc, source): Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s, RFU body
+    axes) and 'messages', 'parameters' or 'mixed'.  With ``noise_source`` messages, a slave
+    per-sample covariance (FLU, 9 values; None when not given) times the sample interval
+    ``dt_s`` (s) is the noise density squared (sigma^2 dt = N^2); else the parameters."""
     vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
     arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
-    return np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+    Qc = np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+    used = []
+    if p["noise_source"] == "messages" and dt_s > 0.0:
+        for i, cov in ((0, accel_cov), (3, gyro_cov)):
+            if cov is not None:
+                Qc[i:i + 3, i:i + 3] = _flu_cov_rfu(cov) * dt_s
+            used.append(cov is not None)
+    return Qc, _source(used)
 
 
 #: Filter keyword arguments named differently from the parameter they come from.
 _FILTER_KWARG_PARAM = {"order": "adapt_order", "noise_memory": "noise_memory_s"}
+
+
+def _source(used: list) -> str:
+    """'messages' when every block came from them, 'parameters' when none did, else 'mixed'."""
+    return "messages" if used and all(used) else "mixed" if any(used) else "parameters"
+
+
+def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
+                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None):
+    """(R, source): R of the ``layout``'s measurement rows (velocity residual ENU, m/s, the
+    horizontal or all three components; attitude residual, rad, ``phi`` ENU with
+    ``attitude_measurement`` dcm) and 'messages', 'parameters' or 'mixed'.
+
+    With ``noise_source`` messages and the master sample ``m`` carrying them: the master's
+    ENU velocity covariance plus ``lever_cov_enu`` (the lever-arm term's from the master rate
+    covariance, or None) plus the installation's ``installation_velocity_noise_m_s`` squared;
+    the master's attitude covariance (rotation about the ENU axes) mapped by ``H_att``
+    (d residual / d phi: identity for dcm, the Euler Jacobian otherwise) plus
+    ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
+    ``velocity_noise_m_s`` / ``attitude_noise_deg``."""
+    R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
+    used = []
+    if p["noise_source"] == "messages" and m is not None:
+        rv, ra = layout.meas_velocity, layout.meas_attitude
+        nv = rv.stop - rv.start
+        if m.vel_cov_enu is not None:
+            iv = p["installation_velocity_noise_m_s"]
+            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv] + iv * iv * np.eye(nv)
+            if lever_cov_enu is not None:
+                V = V + lever_cov_enu[:nv, :nv]
+            R[rv, rv] = V
+        if m.att_cov_enu is not None:
+            ia = p["installation_attitude_noise_deg"] * DEG
+            H = np.eye(3) if H_att is None else H_att
+            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T + ia * ia * np.eye(3)
+        used = [m.vel_cov_enu is not None, m.att_cov_enu is not None]
+    return R, _source(used)
 
 
 class Epoch(NamedTuple):
@@ -166,6 +223,16 @@ class ErrorStateLoop:
         #: innovation of the latest update (zero before the first), filter units.
         self.innovation = np.zeros(L.n_meas)
         self._consistency = Consistency()
+        #: the latest slave sample's (gyro, accel) covariances (ImuSample), the master rate
+        #: covariance for the lever-arm term (FLU 9 values, set by the caller; None: not
+        #: given), and where Q and R came from (process_noise, measurement_noise).
+        self._slave_cov = s.gyro_cov, s.accel_cov
+        self.master_gyro_cov = None
+        #: variances (rad^2, ENU) of the master attitude the latest update matched (its
+        #: message's covariance; zero when not given): inherited by the reported phi std.
+        self._master_att_var = np.zeros(3)
+        self.noise_sources = {"process_noise_source": "parameters",
+                              "measurement_noise_source": "parameters"}
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
@@ -210,6 +277,7 @@ class ErrorStateLoop:
         self.sins.step(s.t, gyro, accel)
         self.t_prev = s.t
         self._last_gyro_rfu = gyro
+        self._slave_cov = s.gyro_cov, s.accel_cov
         sa = self._accel_sum_rfu
         sa[0] += accel[0]
         sa[1] += accel[1]
@@ -248,7 +316,9 @@ class ErrorStateLoop:
             sigma, beta = flexure_rfu(p)
             F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
                                                             f_enu, C), beta)
-            G, Qc = aug.noise(L, aug.core_noise_input(L, C), process_noise(p), sigma, beta,
+            Qc, self.noise_sources["process_noise_source"] = process_noise(
+                p, self._slave_cov[1], self._slave_cov[0], T / n)
+            G, Qc = aug.noise(L, aug.core_noise_input(L, C), Qc, sigma, beta,
                               p["delay_random_walk_ms_rt_s"] * 1e-3)
             Phi, Qd = aug.discretise(L, F, G, Qc, T)
             S = self._S
@@ -299,6 +369,10 @@ class ErrorStateLoop:
         L = self.layout
         z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                                     p["attitude_measurement"])
+        R, self.noise_sources["measurement_noise_source"] = measurement_noise(
+            p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu))
+        self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
+                                else np.diag(np.asarray(m.att_cov_enu, float)).copy())
         if L.extra:
             v_dot = omega = None
             if L.delay is not None:
@@ -309,7 +383,6 @@ class ErrorStateLoop:
                                        att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
             Hs = H / self._S[None, :]
-            R = aug.measurement_noise(L, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
             diag = self.filter.update(z, Hs, R)
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
@@ -328,6 +401,16 @@ class ErrorStateLoop:
         if p["correction"] == "feedback":
             self._feed_back()
         return None
+
+    def _lever_arm_cov(self, C_m_flu: np.ndarray) -> np.ndarray | None:
+        """ENU covariance of the lever-arm velocity C_m (w x r) from the master rate
+        covariance (:attr:`master_gyro_cov`): C_m [r x] G [r x]^T C_m^T; None without one."""
+        r = self._lever_arm_m
+        if self.master_gyro_cov is None or not r.any():
+            return None
+        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
+        A = C_m_flu @ rx
+        return A @ np.asarray(self.master_gyro_cov, float).reshape(3, 3) @ A.T
 
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
@@ -375,8 +458,13 @@ class ErrorStateLoop:
         return self.filter.x / self._S
 
     def std_si(self) -> np.ndarray:
-        """The filter's standard deviations in SI units."""
-        return np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        """The reported standard deviations in SI units: the filter's, the misalignment's
+        with the variance of the master attitude it is matched to added (the slave cannot be
+        known better than its reference; zero when the master's messages give none)."""
+        sd = np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        a = self.layout.attitude
+        sd[a] = np.sqrt(sd[a] ** 2 + self._master_att_var)
+        return sd
 
     def _filter_kwargs(self) -> dict:
         """Constructor arguments of the chosen filter from the parameters."""

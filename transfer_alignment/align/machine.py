@@ -29,7 +29,8 @@ class AlignmentMachine:
     def restart(self, reason: str, state: AlignmentState) -> None:
         """Back to ``state`` (WAITING or FAILED) with ``reason``, the verdict started over."""
         self.state = state
-        #: why the state is what it is ('' when ALIGNING / ALIGNED / FREE_INERTIAL).
+        #: why the state is what it is ('' when ALIGNED / FREE_INERTIAL; when ALIGNING, why
+        #: ALIGNED is withheld, if it is).
         self.reason = self.restart_reason = reason
         self._verdict = VerdictMonitor()
         self._last_verdict: Verdict | None = None
@@ -52,12 +53,19 @@ class AlignmentMachine:
     def updated(self, t: float, sd: np.ndarray, layout, p: dict) -> None:
         """After an update at ``t`` (s) with the standard deviations ``sd`` (SI, the loop's
         states, laid out by ``layout``): ALIGNING -> ALIGNED when the misalignment and gyro
-        drift stay below their thresholds for ``aligned_hold_s``; back to ALIGNING when they
-        do not."""
+        drift stay below their thresholds and the innovations consistent with the filter's
+        matrix (the verdict's window test, VerdictMonitor.consistent) for ``aligned_hold_s``;
+        back to ALIGNING when they do not.  Converged but inconsistent: ALIGNING with the
+        reason."""
         level, yaw, gyro = _criteria(sd, layout)
-        ok = (level < p["aligned_level_std_arcmin"] * ARCMIN
-              and yaw < p["aligned_yaw_std_arcmin"] * ARCMIN
-              and gyro < p["aligned_gyro_std_deg_h"] * DEG_H)
+        converged = (level < p["aligned_level_std_arcmin"] * ARCMIN
+                     and yaw < p["aligned_yaw_std_arcmin"] * ARCMIN
+                     and gyro < p["aligned_gyro_std_deg_h"] * DEG_H)
+        ok = converged and self._verdict.consistent
+        self.reason = ""
+        if converged and not ok:
+            self.reason = (f"ALIGNED withheld: innovations {self._verdict.nis_ratio:.1f}x their "
+                           "expected size (check lever arm, latency, mounting and noise)")
         if not ok:
             self._aligned_since = None
             self.state = AlignmentState.ALIGNING
@@ -66,7 +74,6 @@ class AlignmentMachine:
                 self._aligned_since = t
             self.state = (AlignmentState.ALIGNED if t - self._aligned_since >= p["aligned_hold_s"]
                           else AlignmentState.ALIGNING)
-        self.reason = ""
 
     def epoch(self, t: float, yaw_rad: float, f_enu, nis: float, m: int) -> None:
         """A healthy filter epoch for the verdict (VerdictMonitor.add)."""
