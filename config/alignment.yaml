@@ -144,13 +144,14 @@
     # slave_imu_sampling.
     # One of: instantaneous | mean. Fixed after start-up.
     master_imu_sampling: instantaneous
-    # error model: the paper's 12 states; mount15 adds 3 mounting-misalignment angles (slave
-    # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
-    # Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro drift, 3-axis
-    # accelerometer bias and mounting, no position states (the position follows the master while
-    # aligning); full21: full15 plus the flexure of flex21.
+    # error model: the paper's 12 states (paper12); mount15 adds 3 mounting-misalignment angles
+    # (slave body axes); flex21 adds those and a wing-flexure angle and rate per axis
+    # (second-order Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro
+    # drift, 3-axis accelerometer bias and mounting, no position states (the position follows
+    # the master while aligning); full21: full15 plus the flexure of flex21. The default full15
+    # because a real mounting is known to about a degree only.
     # One of: paper12 | mount15 | flex21 | full15 | full21. Fixed after start-up.
-    model: paper12
+    model: full15
     # add a state for the master's time delay beyond master_latency_s, estimated online (1
     # state).
     # Fixed after start-up.

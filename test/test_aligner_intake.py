@@ -38,7 +38,7 @@ def merged(slave, master):
 
 def test_stationary_alignment_estimates_the_biases_and_reaches_aligned():
     slave, master = stationary_events(60.0)
-    outs = Aligner({"filter": "kf"}).run(merged(slave, master))
+    outs = Aligner({"filter": "kf", "model": "paper12"}).run(merged(slave, master))
     final = outs[-1]
     assert final.state == AlignmentState.ALIGNED
     # Attitude matching makes every gyro drift observable at rest, velocity matching the
@@ -147,8 +147,8 @@ def test_free_inertial_after_align_duration_and_estimates_frozen():
 
 def test_open_loop_and_feedback_agree_on_a_stationary_vehicle():
     slave, master = stationary_events(30.0)
-    fb = Aligner({"correction": "feedback", "filter": "kf"}).run(merged(slave, master))[-1]
-    ol = Aligner({"correction": "open_loop", "filter": "kf"}).run(merged(slave, master))[-1]
+    fb = Aligner({"correction": "feedback", "filter": "kf", "model": "paper12"}).run(merged(slave, master))[-1]
+    ol = Aligner({"correction": "open_loop", "filter": "kf", "model": "paper12"}).run(merged(slave, master))[-1]
     np.testing.assert_allclose(ol.gyro_bias_flu / DEG_H, fb.gyro_bias_flu / DEG_H, atol=0.05)
     # phi differs by design (open loop: the free-running slave drifts with the uncompensated
     # biases); the corrected solutions both match the truth.
@@ -161,7 +161,7 @@ def test_open_loop_and_feedback_agree_on_a_stationary_vehicle():
 def test_initial_attitude_error_is_estimated_as_the_misalignment():
     slave, master = stationary_events(20.0)
     phi0_deg = [0.05, -0.1, -0.55]
-    out = Aligner({"init_attitude_error_deg": phi0_deg}).run(merged(slave, master))[-1]
+    out = Aligner({"init_attitude_error_deg": phi0_deg, "model": "paper12"}).run(merged(slave, master))[-1]
     # The slave started at expm(-[phi0 x]) C; the filter's total correction must undo it
     # (plus the small drift-induced rotation of the first seconds).
     np.testing.assert_allclose(np.degrees(out.phi_enu), phi0_deg, atol=0.01)

@@ -53,8 +53,10 @@ def test_every_filter_aligns_a_manoeuvring_flight_to_its_truth(truth_master_flig
 
 
 def test_estimates_improve_on_the_initial_errors_by_orders_of_magnitude(truth_master_flight):
-    outputs, e, k = _align(truth_master_flight, init_attitude_error_deg=[0.05, -0.1, -0.55])
-    # Attitude matching observes the initial error directly: most of it goes at the first update.
+    # The paper's model: without mounting states, attitude matching observes the initial error
+    # directly and most of it goes at the first update.
+    outputs, e, k = _align(truth_master_flight, model="paper12",
+                           init_attitude_error_deg=[0.05, -0.1, -0.55])
     assert np.degrees(outputs[0].phi_enu[2]) < -0.3
     assert np.abs(e.attitude_enu[k]).max() < 0.1 * ARCMIN
     np.testing.assert_allclose(np.degrees(outputs[k].phi_enu), [0.05, -0.1, -0.55], atol=0.01)

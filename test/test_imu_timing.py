@@ -38,9 +38,9 @@ def _lead_ms(advice: str) -> float:
     return 0.0 if m is None else float(m.group(2)) * (1.0 if m.group(1) == "lead" else -1.0)
 
 
-def _align(flight, slave: str, master: str):
+def _align(flight, slave: str, master: str, **params):
     p = run.installation_params(flight.truth)
-    p.update(slave_imu_sampling=slave, master_imu_sampling=master)
+    p.update(slave_imu_sampling=slave, master_imu_sampling=master, **params)
     outputs = run.align_flight(flight, run.load_params(None, p))
     e = metrics.run_errors(outputs, flight.truth)
     k = e.at(flight.slave.t[0] + flight.truth.align_duration_s)
@@ -92,8 +92,9 @@ def test_each_declared_convention_aligns_its_flight_to_the_same_accuracy(flights
 @pytest.mark.parametrize("output,wrong", [("instantaneous", "mean"), ("mean", "instantaneous")])
 def test_the_wrong_slave_declaration_costs_the_half_sample_shift_and_the_verdict_names_it(
         flights, output, wrong):
-    out_right, att_right, gyro_right = _align(flights[output], output, output)
-    out_wrong, att_wrong, gyro_wrong = _align(flights[output], wrong, output)
+    # The paper's model (no mounting states to absorb part of the shift).
+    out_right, att_right, gyro_right = _align(flights[output], output, output, model="paper12")
+    out_wrong, att_wrong, gyro_wrong = _align(flights[output], wrong, output, model="paper12")
     # Half a sample (2.5 ms) at turn rates of 0.2 rad/s is 0.5e-3 rad: the filter turns it into
     # attitude and drift errors an order of magnitude beyond the right reading's.
     assert att_wrong > 0.3 * ARCMIN and att_wrong > 10 * att_right

@@ -411,7 +411,7 @@ def test_an_output_before_any_update_carries_no_nan(filter_name, xi):
     events = [e for e in rest(3.0) if e[0] == "slave_imu" or e[1].t < 100.05]
     outs = Aligner({"filter": filter_name}).run(events)
     assert outs[0].state == AlignmentState.DEGRADED and all(map(all_finite, outs))
-    np.testing.assert_array_equal(outs[0].innovation, np.zeros(5))
+    np.testing.assert_array_equal(outs[0].innovation, np.zeros(len(outs[0].innovation)))
     assert outs[0].xi == xi
 
 

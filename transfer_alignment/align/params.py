@@ -194,13 +194,14 @@ PARAMETERS: tuple[Param, ...] = (
           "(the rate of the lever-arm term): instantaneous or mean, as slave_imu_sampling",
           choices=("instantaneous", "mean")),
     # --- installation states beyond the paper (model/augmented.py) -------------------------
-    Param("model", "paper12", "str", "error model: the paper's 12 states; mount15 adds 3 "
-          "mounting-misalignment angles (slave body axes); flex21 adds those and a wing-flexure "
+    Param("model", "full15", "str", "error model: the paper's 12 states (paper12); mount15 "
+          "adds 3 mounting-misalignment angles (slave body axes); flex21 adds those and a "
+          "wing-flexure "
           "angle and rate per axis (second-order Markov); full15: attitude, 3-axis velocity "
           "(vertical velocity matched), gyro drift, 3-axis accelerometer bias and mounting, no "
           "position states (the position follows the master while aligning); full21: full15 "
-          "plus the flexure of flex21",
-          choices=("paper12", "mount15", "flex21", "full15", "full21")),
+          "plus the flexure of flex21. The default full15 because a real mounting is known "
+          "to about a degree only", choices=("paper12", "mount15", "flex21", "full15", "full21")),
     Param("estimate_delay", False, "bool", "add a state for the master's time delay beyond "
           "master_latency_s, estimated online (1 state)"),
     Param("estimate_lever_arm", False, "bool", "add states for the error of lever_arm_m, for a "
