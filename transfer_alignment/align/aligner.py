@@ -100,6 +100,7 @@ from typing import Iterable
 import numpy as np
 
 from . import params as P
+from .bank import ModelBank
 from .events import EventLog
 from .guards import MASTER_NAV, SLAVE, StreamGuards
 from .loop import ErrorStateLoop, mounting_dcm_flu, slave_point
@@ -143,8 +144,9 @@ class Aligner:
         self._guards = StreamGuards(p, self._log)
         self._pairing = Pairing(p)
         self._machine = AlignmentMachine(self._log)
-        #: the running error-state loop, None until the master covers a slave stamp.
-        self.loop: ErrorStateLoop | None = None
+        #: the running error-state loop (a bank of them with ``model: auto``), None until
+        #: the master covers a slave stamp.
+        self.loop: ErrorStateLoop | ModelBank | None = None
         #: running mean slave interval of the current loop (s), for the gap events.
         self._dt_mean: float | None = None
 
@@ -335,7 +337,8 @@ class Aligner:
                 machine.reason = blocked or (machine.restart_reason
                                              + "; waiting for the master to cover the slave stamps")
                 return []
-            self.loop = ErrorStateLoop(self.params, s, m)
+            self.loop = (ModelBank if self.params["model"] == "auto" else ErrorStateLoop)(
+                self.params, s, m)
             machine.started()
             return []
         dt = s.t - loop.t_prev

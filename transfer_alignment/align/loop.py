@@ -163,8 +163,10 @@ class ErrorStateLoop:
         #: the latest update's diagnostics (filters/base.py), None before the first.
         self.last_diag = None
         self.free_inertial = False
-        #: innovation of the latest update (zero before the first), filter units.
+        #: innovation of the latest update (zero before the first), filter units, and its
+        #: covariance H P_used H^T + R with the nominal R (align/bank.py's likelihood).
         self.innovation = np.zeros(L.n_meas)
+        self.innovation_cov = np.eye(L.n_meas)
         self._consistency = Consistency()
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
@@ -325,6 +327,7 @@ class ErrorStateLoop:
             return failure
         self.xi = diag.xi
         self.innovation = np.asarray(diag.innovation, dtype=float)
+        self.innovation_cov = Hs @ diag.P_used @ Hs.T + R
         if p["correction"] == "feedback":
             self._feed_back()
         return None

@@ -186,8 +186,11 @@ PARAMETERS: tuple[Param, ...] = (
           "angle and rate per axis (second-order Markov); full15: attitude, 3-axis velocity "
           "(vertical velocity matched), gyro drift, 3-axis accelerometer bias and mounting, no "
           "position states (the position follows the master while aligning); full21: full15 "
-          "plus the flexure of flex21",
-          choices=("paper12", "mount15", "flex21", "full15", "full21")),
+          "plus the flexure of flex21; auto: a bank of the bank_models candidates side by side, "
+          "weighted by their innovation likelihood (align/bank.py)",
+          choices=("paper12", "mount15", "flex21", "full15", "full21", "auto")),
+    Param("bank_models", "full15,full21", "str", "model auto: the candidate models, "
+          "comma-separated (at least two of paper12, mount15, flex21, full15, full21)"),
     Param("estimate_delay", False, "bool", "add a state for the master's time delay beyond "
           "master_latency_s, estimated online (1 state)"),
     Param("estimate_lever_arm", False, "bool", "add states for the error of lever_arm_m, for a "
@@ -302,4 +305,23 @@ def validate(values: dict[str, Any], base: dict[str, Any] | None = None) -> dict
     if out["xi_min"] > out["xi_max"]:
         raise ParameterError("xi_min", f"must not exceed xi_max ({out['xi_min']} > "
                              f"{out['xi_max']})")
+    if out["model"] == "auto":
+        bank_candidates(out)
+        if out["estimate_delay"]:
+            raise ParameterError("estimate_delay", "cannot be combined with model auto (the "
+                                 "candidates would read the master at different times)")
     return out
+
+
+def bank_candidates(p: dict[str, Any]) -> list[str]:
+    """The candidate models of ``model: auto`` (``bank_models``), checked: at least two,
+    distinct, each a single model."""
+    names = [n.strip() for n in p["bank_models"].split(",") if n.strip()]
+    single = [c for c in param("model").choices if c != "auto"]
+    for n in names:
+        if n not in single:
+            raise ParameterError("bank_models", f"{n!r} is not one of {', '.join(single)}")
+    if len(names) < 2 or len(set(names)) != len(names):
+        raise ParameterError("bank_models", f"needs at least two distinct models, got "
+                             f"{p['bank_models']!r}")
+    return names

@@ -88,3 +88,5 @@ class AlignmentOutput:
     #: alignment quality index in [0, 1] and what is missing (align/verdict.py).
     quality: float = float("nan")
     advice: str = ""
+    #: ``model: auto``: candidate model -> weight (sum 1, align/bank.py); empty otherwise.
+    model_weights: dict = field(default_factory=dict)

@@ -228,7 +228,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
     from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
     from transfer_alignment.ros.convert import MessageTypes
     from transfer_alignment.ros.intake import MessageIntake
-    from transfer_alignment.ros.outputs import OUTPUT_TOPICS, OutputBuilder, shadow_topics
+    from transfer_alignment.ros.outputs import (MODEL_WEIGHTS_TOPIC, OUTPUT_TOPICS,
+                                                OutputBuilder, model_weights_msg, shadow_topics)
     from transfer_alignment.ros.qos import output_qos
 
     from . import cdr
@@ -267,6 +268,11 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                      for name, (topic, cls) in OUTPUT_TOPICS.items()]
             diag_conn = bag.add_topic(DIAGNOSTICS_TOPIC, "diagnostic_msgs/msg/DiagnosticArray",
                                       qos)
+            weights_type = io.type_string(MODEL_WEIGHTS_TOPIC[1])
+            weights_conn = (bag.add_topic(io.resolve(MODEL_WEIGHTS_TOPIC[0], namespace),
+                                          weights_type, qos)
+                            if params["model"] == "auto" else None)
+            encode_weights = cdr.encoder(weights_type)
             shadow_conns = {
                 name: [(field, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls),
                                              qos), cdr.encoder(io.type_string(cls)))
@@ -287,6 +293,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                                                   [msgs.status])
                         bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
                         next_diag_ns = log_ns + diag_period_ns
+                    if weights_conn is not None and out.model_weights:
+                        bag.write_raw(weights_conn, log_ns, encode_weights(model_weights_msg(out)))
                     kept.add(out)
                     if outputs is not None:
                         outputs.append(out)

@@ -42,7 +42,8 @@ from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 from .diagnostics import DiagnosticsPublisher, status, status_name
 from .intake import (INTAKE_PARAMETERS, MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
                      MessageIntake)
-from .outputs import OUTPUT_TOPICS, SHADOW_FIELDS, OutputBuilder, shadow_topics
+from .outputs import (MODEL_WEIGHTS_TOPIC, OUTPUT_TOPICS, SHADOW_FIELDS, OutputBuilder,
+                      model_weights_msg, shadow_topics)
 from .parameters import NodeParameters
 from .qos import SENSOR_DEPTH, input_qos, output_qos
 from .runtime import EXECUTOR_PARAMETER, run_node
@@ -93,6 +94,10 @@ class AlignmentNode(Node):
             name: {f: self.create_publisher(kind, topic, qos)
                    for f, (topic, kind) in shadow_topics(name).items()}
             for name in shadows}
+        #: ``model: auto``: the publisher of the bank's weights (None otherwise).
+        self._weights_pub = (self.create_publisher(MODEL_WEIGHTS_TOPIC[1], MODEL_WEIGHTS_TOPIC[0],
+                                                   qos)
+                             if self.parameters.aligner_values["model"] == "auto" else None)
         sensor = input_qos(v["input_queue_depth"])
         self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
         self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
@@ -155,6 +160,8 @@ class AlignmentNode(Node):
                 **self.intake.values(now_s), "outputs_published": self.outputs_published})
             pubs["slave_odometry"].publish(odom)
             pubs["slave_fix"].publish(fix)
+            if self._weights_pub is not None and out.model_weights:
+                self._weights_pub.publish(model_weights_msg(out))
             self.diagnostics.update(st)
             self._status_key = (out.state, out.reason)
         for name, shadow_outs in self.aligner.take_shadow_outputs().items():

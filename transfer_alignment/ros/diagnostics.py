@@ -115,6 +115,8 @@ def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
     for name, (value, std) in out.extra.items():
         values[name] = value
         values[name + "_std"] = std
+    for name, weight in out.model_weights.items():
+        values["model_weight_" + name] = weight
     values.update(counters)
     return values
 

@@ -19,7 +19,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import NavSatFix
-from std_msgs.msg import Float64
+from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState, NavSolution
@@ -60,6 +60,20 @@ OUTPUT_TOPICS: dict[str, tuple[str, type]] = {
     "slave_odometry": ("slave/odometry", Odometry),
     "slave_fix": ("slave/fix", NavSatFix),
 }
+
+
+#: ``model: auto`` (beyond the contract): the bank's weights, Float64MultiArray in candidate
+#: order, its one dimension labelled with the candidates' names ("full15,full21").
+MODEL_WEIGHTS_TOPIC = ("alignment/model_weights", Float64MultiArray)
+
+
+def model_weights_msg(out: AlignmentOutput) -> Float64MultiArray:
+    """The model weights of ``out`` (``out.model_weights``, align/bank.py) as a message."""
+    names, weights = list(out.model_weights), [float(w) for w in out.model_weights.values()]
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=",".join(names), size=len(names), stride=len(names))]
+    msg.data = weights
+    return msg
 
 
 #: The estimate topics a shadow filter publishes under alignment/<filter>/.

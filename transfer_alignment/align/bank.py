@@ -1,0 +1,237 @@
+"""``model: auto``: a bank of candidate error models run side by side on one synchronised
+stream, weighted by their innovation likelihood (multiple-model adaptive estimation, MMAE).
+
+Each candidate of ``bank_models`` is a full :class:`~.loop.ErrorStateLoop` with its own model
+(its own strapdown, filter and feedback), fed the same released slave samples and the same
+master pairs.  After every update each weight is multiplied by the Gaussian likelihood of its
+innovation, ``w_i <- w_i N(nu_i; 0, S_i)`` with ``S_i = H P_used H^T + R`` (nominal R),
+normalised, then mixed with a floor, ``w <- floor + (1 - n floor) w``: no weight falls below
+``WEIGHT_FLOOR``, so a candidate that fitted worse for a while can come back.  The likelihoods
+are compared on the measurement rows every candidate has (east and north velocity and the
+three attitude rows when a 12-state candidate sits beside a full one; all six between full
+models): the marginal of the common rows, sub-vector of nu and sub-matrix of S.
+
+Why MMAE and not IMM: the candidates are hypotheses about constant properties of the
+installation (is the mount rigid or does it flex), not modes the vehicle switches between;
+IMM's Markov switching and state mixing model the latter, and mixing states of different
+layouts would need a common state.  The floor is the only "switching" kept: it keeps the bank
+responsive if the truth is none of the candidates exactly.
+
+Published (:meth:`ModelBank.output`): the weighted means of the total misalignment, the
+biases and the installation states every candidate has, with standard deviations from
+``sum w_i (P_i + (x_i - x)^2)`` on the diagonal (the spread of the means included); the slave
+navigation, xi, innovation, flexure states and filter counters of the most probable candidate;
+the weights in ``AlignmentOutput.model_weights``.  The state machine's ALIGNED criteria read
+the blended standard deviations (:meth:`ModelBank.std_si`).  A failed candidate fails the bank
+(the aligner restarts every candidate from the master).
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from . import params as P
+from .loop import Epoch, ErrorStateLoop
+from .sync import MasterAt
+from .types import AlignmentOutput, AlignmentState, ImuSample
+from .verdict import Verdict
+from ..nav import attitude as att
+
+#: Lowest weight of a candidate.
+WEIGHT_FLOOR = 1e-3
+
+#: A placeholder verdict for the per-candidate outputs (the bank's output takes the real one).
+_NO_VERDICT = Verdict(math.nan, math.nan, math.nan, math.nan, math.nan, "")
+
+
+def candidate_params(params: dict) -> dict[str, dict]:
+    """Candidate name -> its parameters (``params`` with ``model`` replaced)."""
+    return {name: {**params, "model": name} for name in P.bank_candidates(params)}
+
+
+def update_weights(w: np.ndarray, log_lik: np.ndarray, floor: float = WEIGHT_FLOOR) -> np.ndarray:
+    """Weights ``w`` (sum 1) times the likelihoods exp(``log_lik``), normalised, mixed with
+    ``floor``: every weight >= floor, their sum 1."""
+    lw = np.log(w) + log_lik
+    v = np.exp(lw - lw.max())
+    v /= v.sum()
+    return floor + (1.0 - len(w) * floor) * v
+
+
+def gaussian_log_lik(nu: np.ndarray, S: np.ndarray) -> float:
+    """log N(nu; 0, S)."""
+    c = np.linalg.cholesky(S)
+    y = np.linalg.solve(c, nu)
+    return float(-0.5 * (y @ y) - np.log(np.diag(c)).sum() - 0.5 * len(nu) * math.log(2 * math.pi))
+
+
+def blend(w: np.ndarray, means: list, stds: list) -> tuple[np.ndarray, np.ndarray]:
+    """Weighted mean and std of per-candidate ``means`` and ``stds`` (same shape each):
+    x = sum w_i x_i, var = sum w_i (std_i^2 + (x_i - x)^2)."""
+    m = np.asarray(means, dtype=float)
+    s = np.asarray(stds, dtype=float)
+    shape = (-1,) + (1,) * (m.ndim - 1)
+    x = (w.reshape(shape) * m).sum(axis=0)
+    var = (w.reshape(shape) * (s ** 2 + (m - x) ** 2)).sum(axis=0)
+    return x, np.sqrt(var)
+
+
+def _common_rows(layouts) -> list[np.ndarray]:
+    """Per layout, the indices of the measurement rows every layout has (velocity E, N, and U
+    when all are full; the attitude rows)."""
+    nv = min(L.meas_velocity.stop - L.meas_velocity.start for L in layouts)
+    return [np.r_[np.arange(L.meas_velocity.start, L.meas_velocity.start + nv),
+                  np.arange(L.meas_attitude.start, L.meas_attitude.stop)] for L in layouts]
+
+
+class ModelBank:
+    """The candidates of ``bank_models`` as one loop, with the interface of
+    :class:`~.loop.ErrorStateLoop` the aligner uses (``params``: validated, ``model`` auto;
+    ``s``, ``m``: the first released slave sample and the master read at its stamp)."""
+
+    def __init__(self, params: dict, s: ImuSample, m: MasterAt):
+        self.params = params
+        cands = candidate_params(params)
+        self.names = list(cands)
+        self.loops = [ErrorStateLoop(p, s, m) for p in cands.values()]
+        self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
+        self._rows = _common_rows([lp.layout for lp in self.loops])
+        self._best = 0
+        self._cache: tuple[AlignmentOutput, np.ndarray] | None = None
+
+    # ---------------------------------------------------------------- the best candidate's
+    @property
+    def best(self) -> ErrorStateLoop:
+        """The most probable candidate."""
+        return self.loops[self._best]
+
+    @property
+    def layout(self):
+        return self.best.layout
+
+    @property
+    def last_diag(self):
+        return self.best.last_diag
+
+    @property
+    def delay_s(self) -> float:
+        return self.best.delay_s
+
+    @property
+    def t_prev(self) -> float:
+        return self.best.t_prev
+
+    @property
+    def t_start(self) -> float:
+        return self.best.t_start
+
+    @property
+    def last_dt(self) -> float:
+        return self.best.last_dt
+
+    @property
+    def free_inertial(self) -> bool:
+        return self.best.free_inertial
+
+    @property
+    def healthy(self):
+        return self.best.healthy
+
+    @healthy.setter
+    def healthy(self, value) -> None:
+        for lp in self.loops:
+            lp.healthy = value
+
+    @property
+    def model_weights(self) -> dict[str, float]:
+        return dict(zip(self.names, self.weights.tolist()))
+
+    # ---------------------------------------------------------------- the loop's interface
+    def master_time(self, t: float) -> float:
+        return self.best.master_time(t)
+
+    def step(self, s: ImuSample) -> bool:
+        """Every candidate's step (the same epoch schedule: same stamps and update rate)."""
+        due = False
+        for lp in self.loops:
+            due = lp.step(s)
+        return due
+
+    def nav_finite(self) -> bool:
+        return all(lp.nav_finite() for lp in self.loops)
+
+    def epoch(self, t: float, m: MasterAt | None, gyro_m, timing=None) -> Epoch:
+        """Every candidate's epoch with the same master; the weights updated from the
+        likelihoods of their innovations; the most probable candidate's Epoch (the first
+        failure, named, when one failed)."""
+        self._cache = None
+        eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
+        for name, ep in zip(self.names, eps):
+            if ep.failure:
+                key, reason = ep.failure
+                return ep._replace(failure=(key, f"{name}: {reason}"))
+        if m is not None and not self.free_inertial and not any(ep.coasted for ep in eps):
+            ll = np.array([gaussian_log_lik(lp.innovation[r], lp.innovation_cov[np.ix_(r, r)])
+                           for lp, r in zip(self.loops, self._rows)])
+            self.weights = update_weights(self.weights, ll)
+            self._best = int(np.argmax(self.weights))
+        return eps[self._best]
+
+    def end_alignment(self) -> None:
+        self._cache = None
+        for lp in self.loops:
+            lp.end_alignment()
+
+    def restore_healthy(self) -> bool:
+        self._cache = None
+        return all([lp.restore_healthy() for lp in self.loops])
+
+    def set_params(self, params: dict) -> None:
+        self.params = params
+        for lp, p in zip(self.loops, candidate_params(params).values()):
+            lp.set_params(p)
+
+    # ---------------------------------------------------------------- blended outputs
+    def _blended(self) -> tuple[AlignmentOutput, np.ndarray]:
+        """The blended output (placeholder state and verdict) and the best candidate's
+        SI standard deviations with the blended attitude, gyro and accelerometer blocks."""
+        if self._cache is not None:
+            return self._cache
+        w, t = self.weights, self.best.t_prev
+        outs = [lp.output(t, AlignmentState.ALIGNING, "", {}, _NO_VERDICT, lp.std_si())
+                for lp in self.loops]
+        fields = {}
+        for value, std in (("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
+                           ("accel_bias_flu", "accel_bias_std_flu")):
+            fields[value], fields[std] = blend(w, [getattr(o, value) for o in outs],
+                                               [getattr(o, std) for o in outs])
+        best = outs[self._best]
+        extra = dict(best.extra)
+        for key in set.intersection(*(set(o.extra) for o in outs)):
+            if key != "master_latency_s":
+                extra[key] = blend(w, [o.extra[key][0] for o in outs],
+                                   [o.extra[key][1] for o in outs])
+        out = dataclasses.replace(best, extra=extra, model_weights=self.model_weights, **fields)
+        L = self.layout
+        sd = self.best.std_si().copy()
+        sd[L.attitude] = fields["phi_std"]
+        sd[L.gyro_drift] = np.abs(att.flu_to_rfu(fields["gyro_bias_std_flu"]))
+        acc = np.abs(att.flu_to_rfu(fields["accel_bias_std_flu"]))
+        sd[L.accel_bias] = acc[:L.accel_bias.stop - L.accel_bias.start]
+        self._cache = out, sd
+        return self._cache
+
+    def std_si(self) -> np.ndarray:
+        """Standard deviations (SI) in the best candidate's layout, the attitude, gyro drift
+        and accelerometer bias blocks blended (the machine's ALIGNED criteria read these)."""
+        return self._blended()[1]
+
+    def output(self, t: float, state: AlignmentState, reason: str, diagnostics: dict,
+               verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
+        """The blended output at ``t`` (module docstring) with the caller's state, reason,
+        diagnostics and verdict (``sd``: :meth:`std_si`, already in it)."""
+        return dataclasses.replace(self._blended()[0], t=t, state=state, reason=reason,
+                                   diagnostics=diagnostics, quality=verdict.quality,
+                                   advice=verdict.advice)
