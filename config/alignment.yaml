@@ -133,9 +133,14 @@
     # body axes); flex21 adds those and a wing-flexure angle and rate per axis (second-order
     # Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro drift, 3-axis
     # accelerometer bias and mounting, no position states (the position follows the master while
-    # aligning); full21: full15 plus the flexure of flex21.
-    # One of: paper12 | mount15 | flex21 | full15 | full21. Fixed after start-up.
+    # aligning); full21: full15 plus the flexure of flex21; auto: a bank of the bank_models
+    # candidates side by side, weighted by their innovation likelihood (align/bank.py).
+    # One of: paper12 | mount15 | flex21 | full15 | full21 | auto. Fixed after start-up.
     model: paper12
+    # model auto: the candidate models, comma-separated (at least two of paper12, mount15,
+    # flex21, full15, full21).
+    # Fixed after start-up.
+    bank_models: full15,full21
     # add a state for the master's time delay beyond master_latency_s, estimated online (1
     # state).
     # Fixed after start-up.
