@@ -41,7 +41,8 @@ all stay in the state until the end of alignment. ``AlignmentOutput.extra`` repo
 ``mounting_rad_flu`` (rotation vector mu from the configured ``mounting_rpy_deg`` to the
 estimated mounting, slave body axes: ``C_mount = C_configured exp([mu x])``),
 ``flexure_rad_flu`` and ``flexure_rate_rad_s_flu`` (slave body axes), ``master_latency_s``
-(configured plus estimated) and ``lever_arm_m`` (estimated, master body axes).
+(configured plus estimated) and ``lever_arm_m`` (estimated, master body axes). ``model``
+auto runs a bank of those models side by side in place of the one loop (align/bank.py).
 
 Robustness (every case counted in :attr:`Aligner.counters`, its latest occurrence in
 :attr:`Aligner.last` as ``"<counter>_last"``; both in ``AlignmentOutput.diagnostics`` and

@@ -10,7 +10,8 @@ Key/values of an alignment status, in this order: ``filter``, ``reason``, ``stam
 then the attitude residuals in rad),
 ``compensations`` (adaptive filter P_cp replacements so far), the estimates and their standard
 deviations in the units of the parameter table (misalignment ENU arcmin, gyro drift FLU deg/h,
-accelerometer bias FLU mg), then the aligner's counters, then whatever the node adds (input
+accelerometer bias FLU mg), the installation states' estimates, ``model_weight_<name>`` per
+candidate with ``model: auto``, then the aligner's counters, then whatever the node adds (input
 ages and counts from :class:`InputCounters`, keyed ``"<topic> <what>"``).
 """
 from __future__ import annotations
