@@ -131,9 +131,19 @@ def test_blended_std_is_never_below_the_smallest_candidates(rigid):
             assert (getattr(a, field) >= low * (1 - 1e-9)).all(), (a.t, field)
 
 
-def test_flexure_flight_goes_to_full21():
-    outs = _aligning(_align(_flight(True), "auto"))
-    assert outs[-1].model_weights["full21"] > 0.99
+def test_flexure_flight_goes_to_full21_and_aligned_reads_the_blended_stds():
+    flight = _flight(True)
+    p = {**installation_params(flight.truth), "mounting_rpy_deg": [0.0, 0.0, 0.0],
+         "model": "auto"}
+    aligner = Aligner(p)
+    outs = aligner.run(flight_events(flight))
+    assert _aligning(outs)[-1].model_weights["full21"] > 0.99
+    # What the state machine reads (std_si) is the blend, not the best candidate's own.
+    bank_loop = aligner.loop
+    sd = bank_loop.std_si()
+    np.testing.assert_array_equal(sd[bank_loop.layout.attitude], outs[-1].phi_std)
+    assert (sd[bank_loop.layout.attitude] > bank_loop.best.std_si()[bank_loop.layout.attitude]
+            ).all()
 
 
 def test_align_bag_writes_the_weights_topic(tmp_path):

@@ -210,9 +210,7 @@ class ModelBank:
         best = outs[self._best]
         extra = dict(best.extra)
         for key in set.intersection(*(set(o.extra) for o in outs)):
-            if key != "master_latency_s":
-                extra[key] = blend(w, [o.extra[key][0] for o in outs],
-                                   [o.extra[key][1] for o in outs])
+            extra[key] = blend(w, [o.extra[key][0] for o in outs], [o.extra[key][1] for o in outs])
         out = dataclasses.replace(best, extra=extra, model_weights=self.model_weights, **fields)
         L = self.layout
         sd = self.best.std_si().copy()
