@@ -148,10 +148,16 @@
     # (slave body axes); flex21 adds those and a wing-flexure angle and rate per axis
     # (second-order Markov); full15: attitude, 3-axis velocity (vertical velocity matched), gyro
     # drift, 3-axis accelerometer bias and mounting, no position states (the position follows
-    # the master while aligning); full21: full15 plus the flexure of flex21. The default full15
-    # because a real mounting is known to about a degree only.
-    # One of: paper12 | mount15 | flex21 | full15 | full21. Fixed after start-up.
-    model: full15
+    # the master while aligning); full21: full15 plus the flexure of flex21; auto (the default):
+    # a bank of the bank_models candidates side by side, weighted by their innovation likelihood
+    # (align/bank.py); every default candidate carries the mounting states, because a real
+    # mounting is known to about a degree only.
+    # One of: paper12 | mount15 | flex21 | full15 | full21 | auto. Fixed after start-up.
+    model: auto
+    # model auto: the candidate models, comma-separated (at least two of paper12, mount15,
+    # flex21, full15, full21).
+    # Fixed after start-up.
+    bank_models: full15,full21
     # add a state for the master's time delay beyond master_latency_s, estimated online (1
     # state).
     # Fixed after start-up.

@@ -41,7 +41,8 @@ all stay in the state until the end of alignment. ``AlignmentOutput.extra`` repo
 ``mounting_rad_flu`` (rotation vector mu from the configured ``mounting_rpy_deg`` to the
 estimated mounting, slave body axes: ``C_mount = C_configured exp([mu x])``),
 ``flexure_rad_flu`` and ``flexure_rate_rad_s_flu`` (slave body axes), ``master_latency_s``
-(configured plus estimated) and ``lever_arm_m`` (estimated, master body axes).
+(configured plus estimated) and ``lever_arm_m`` (estimated, master body axes). ``model``
+auto runs a bank of those models side by side in place of the one loop (align/bank.py).
 
 Robustness (every case counted in :attr:`Aligner.counters`, its latest occurrence in
 :attr:`Aligner.last` as ``"<counter>_last"``; both in ``AlignmentOutput.diagnostics`` and
@@ -100,6 +101,7 @@ from typing import Iterable
 import numpy as np
 
 from . import params as P
+from .bank import ModelBank
 from .events import EventLog
 from .guards import MASTER_NAV, SLAVE, StreamGuards
 from .loop import ErrorStateLoop, mounting_dcm_flu, slave_point
@@ -143,8 +145,9 @@ class Aligner:
         self._guards = StreamGuards(p, self._log)
         self._pairing = Pairing(p)
         self._machine = AlignmentMachine(self._log)
-        #: the running error-state loop, None until the master covers a slave stamp.
-        self.loop: ErrorStateLoop | None = None
+        #: the running error-state loop (a bank of them with ``model: auto``), None until
+        #: the master covers a slave stamp.
+        self.loop: ErrorStateLoop | ModelBank | None = None
         #: running mean slave interval of the current loop (s), for the gap events.
         self._dt_mean: float | None = None
 
@@ -340,7 +343,8 @@ class Aligner:
                 machine.reason = blocked or (machine.restart_reason
                                              + "; waiting for the master to cover the slave stamps")
                 return []
-            self.loop = ErrorStateLoop(self.params, s, m)
+            self.loop = (ModelBank if self.params["model"] == "auto" else ErrorStateLoop)(
+                self.params, s, m)
             machine.started()
             return []
         dt = s.t - loop.t_prev
