@@ -48,6 +48,16 @@ def test_stationary_alignment_estimates_the_biases_and_reaches_aligned():
     assert len(outs) == pytest.approx(60 * 10, abs=2)
 
 
+def test_the_default_model_never_says_aligned_while_the_mounting_cannot_be_separated():
+    """A stationary vehicle: no heading change and no acceleration, so the mounting states of
+    the default bank cannot be told apart from the misalignment; the status stays ALIGNING and
+    the advice names the missing manoeuvres."""
+    slave, master = stationary_events(60.0)
+    outs = Aligner().run(merged(slave, master))
+    assert outs and all(o.state != AlignmentState.ALIGNED for o in outs)
+    assert "heading change" in outs[-1].advice and "horizontal acceleration" in outs[-1].advice
+
+
 def _delayed(slave, master, delay_s):
     """Arrival order when every master sample reaches the aligner ``delay_s`` late."""
     out, mi = [], 0

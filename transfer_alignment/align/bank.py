@@ -145,6 +145,20 @@ class ModelBank:
             lp.healthy = value
 
     @property
+    def noise_sources(self) -> dict[str, str]:
+        return self.best.noise_sources
+
+    @property
+    def master_gyro_cov(self):
+        return self.best.master_gyro_cov
+
+    @master_gyro_cov.setter
+    def master_gyro_cov(self, value) -> None:
+        """The master rate covariance of the epoch's pairing, for every candidate."""
+        for lp in self.loops:
+            lp.master_gyro_cov = value
+
+    @property
     def model_weights(self) -> dict[str, float]:
         return dict(zip(self.names, self.weights.tolist()))
 
