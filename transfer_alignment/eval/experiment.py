@@ -175,10 +175,11 @@ def experiment_params(truth, method: str, align_s: float,
     """Validated aligner parameters of ``method`` on a flight with ``truth``: what a calibrated
     installation knows (eval.run.installation_params: lever arm, nominal mounting, master
     latency), the initial attitude error of the slave set to the misalignment the paper's
-    filter estimated (Figs. 8-10), ``align_s`` of alignment, the method's filter, then
-    ``overrides`` (which may not choose the filter: that is the method's)."""
+    filter estimated (Figs. 8-10), ``align_s`` of alignment, the paper's 12-state model
+    (``model: paper12``; the project's default bank is one override away), the method's
+    filter, then ``overrides`` (which may not choose the filter: that is the method's)."""
     values = {**run.installation_params(truth), "align_duration_s": float(align_s),
-              "init_attitude_error_deg": list(INITIAL_MISALIGNMENT_DEG)}
+              "init_attitude_error_deg": list(INITIAL_MISALIGNMENT_DEG), "model": "paper12"}
     return P.validate({**values, **method_params(method, overrides)})
 
 
