@@ -2,6 +2,7 @@
 rosbags' deserialisation of rclpy's bytes, field by field; encoded outputs deserialise with
 rclpy (and rosbags) to the very message encoded."""
 import numpy as np
+import pytest
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import Vector3Stamped
@@ -307,3 +308,19 @@ def test_align_bag_writes_the_node_messages(out, origin, values, world, slave):
     raw = cdr.encode_diagnostic_array(
         cdr.DiagnosticArray(cdr.Header(cdr.Time(st_.sec, st_.nanosec)), [plain.status]))
     assert deserialize_message(raw, DiagnosticArray) == arr
+
+
+@pytest.mark.parametrize("labels, n", [(["full15,full21"], 2), (["a"], 0), (["ab", "abc"], 3),
+                                       ([], 1)])
+def test_the_multi_array_encoder_is_rclpy_s_layout_with_zero_padding(labels, n):
+    """The model weights' encoder: rclpy decodes it to the same message, its length is
+    rclpy's, and the same message gives the same bytes (rclpy leaves its padding unset)."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    msg = Float64MultiArray()
+    msg.layout.dim = [MultiArrayDimension(label=lb, size=n, stride=n) for lb in labels]
+    msg.data = [0.25 * (i + 1) for i in range(n)]
+    raw = cdr.encode_float64_multi_array(msg)
+    assert deserialize_message(raw, Float64MultiArray) == msg
+    assert len(raw) == len(serialize_message(msg))
+    assert raw == cdr.encoder("std_msgs/msg/Float64MultiArray")(msg)

@@ -484,6 +484,26 @@ def encode_float64(m) -> bytes:
     return _LE_HEADER + _D1.pack(m.data)
 
 
+def encode_float64_multi_array(m) -> bytes:
+    """std_msgs/msg/Float64MultiArray -> CDR, padding zeroed (rclpy's leaves it unset, so the
+    same message would give other bytes from run to run)."""
+    buf = bytearray(_LE_HEADER)
+    dims = m.layout.dim
+    buf += _U32.pack(len(dims))
+    for d in dims:
+        _put_string(buf, d.label)
+        _pad(buf, 4)
+        buf += _U32.pack(d.size)
+        buf += _U32.pack(d.stride)
+    _pad(buf, 4)
+    buf += _U32.pack(m.layout.data_offset)
+    data = [float(v) for v in m.data]
+    buf += _U32.pack(len(data))
+    _pad(buf, 8)
+    buf += struct.pack(f"<{len(data)}d", *data)
+    return bytes(buf)
+
+
 def encode_odometry(m) -> bytes:
     """nav_msgs/msg/Odometry -> CDR."""
     h = m.header
@@ -552,6 +572,7 @@ def encode_diagnostic_array(m) -> bytes:
 FAST_ENCODERS: dict[str, Callable[[object], bytes]] = {
     "geometry_msgs/msg/Vector3Stamped": encode_vector3_stamped,
     "std_msgs/msg/Float64": encode_float64,
+    "std_msgs/msg/Float64MultiArray": encode_float64_multi_array,
     "nav_msgs/msg/Odometry": encode_odometry,
     "sensor_msgs/msg/NavSatFix": encode_nav_sat_fix,
     "diagnostic_msgs/msg/DiagnosticStatus": encode_diagnostic_status,
