@@ -5,14 +5,19 @@ and the attitude errors at align end, per filter:
 
     python bench/bench_referee.py [--scenarios nominal disturbed] [--seeds 1 2 ... 10]
         [--filters kf hinf achinf] [--cache results/referee] [--out results/referee_bench]
-        [--jobs 2] [-p name:=value ...] [--tag NAME]
+        [--jobs 2] [-p name:=value ...] [--tag NAME] [--mount-deg-max X]
 
 Flights are made by gen.py with its default flags into ``--cache/<scenario>-s<seed>`` (about
 13 s and 23 MB each; reused when present) and the oracle's JSON is kept beside them.  Each
 flight is aligned by ``transfer-alignment align-bag`` with the defaults plus what the
 installation requires (the lever arm, the mounting when the flight has one) and the protocol
 (``align_duration_s`` = the flight's align end, then free inertial), plus the ``-p``
-overrides.  Prints one row per flight and filter and the medians; writes ``<tag>.txt``,
+overrides.  ``--mount-deg-max X``: each seed's flight gets a mounting drawn uniform in +-X deg
+per axis (gen.py ``--mount-deg``; from a stream of its own seeded by the seed, independent of
+the referee's; cached as ``<scenario>-s<seed>-mount<x>_<y>_<z>``) that the aligner is not told
+(only the lever arm); the ``mount_am`` column is then the error of the ``alignment/mounting``
+estimate at align end (norm of the rotation between it and the flight's mounting, arcmin).
+Prints one row per flight and filter and the medians; writes ``<tag>.txt``,
 ``.csv``, ``.json`` and ``.png`` under ``--out``.
 """
 from __future__ import annotations
@@ -27,53 +32,93 @@ import tempfile
 from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
+import numpy as np
+from scipy.spatial.transform import Rotation
 from tqdm import tqdm
+
+from transfer_alignment.bag import io
 
 from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.eval import referee as R
 
 COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "floor_aided_m",
-           "gyro_err_dph", "roll_arcmin", "pitch_arcmin", "heading_arcmin")
+           "gyro_err_dph", "roll_arcmin", "pitch_arcmin", "heading_arcmin", "mount_err_arcmin")
+
+#: The first entropy word of the mounting draws (``--mount-deg-max``), the seed the second.
+MOUNT_STREAM = 0x6D6F756E
 
 
-def prepare(cache: str, scenario: str, seed: int) -> str:
-    """Generate the flight (unless cached) and its oracle run; the flight folder."""
-    flight = R.generate(Path(cache) / R.flight_name(scenario, seed), scenario, seed)
+def mount_draw(seed: int, max_deg: float) -> list[float]:
+    """The mounting of seed ``seed`` (deg per axis, uniform in +-``max_deg``, to 1e-4 deg)."""
+    rng = np.random.default_rng([MOUNT_STREAM, seed])
+    return [round(float(v), 4) for v in rng.uniform(-max_deg, max_deg, 3)]
+
+
+def prepare(cache: str, scenario: str, seed: int, mount_deg: list[float] | None = None) -> str:
+    """Generate the flight (unless cached; with the mounting ``mount_deg``, deg, if given) and
+    its oracle run; the flight folder."""
+    name, args = R.flight_name(scenario, seed), []
+    if mount_deg is not None:
+        name += "-mount" + "_".join(f"{v:g}" for v in mount_deg)
+        args = ["--mount-deg", *map(str, mount_deg)]
+    flight = R.generate(Path(cache) / name, scenario, seed, args)
     R.oracle(flight)
     return str(flight)
 
 
-def run_one(flight: str, filter_name: str, overrides: dict, work: str) -> dict:
-    """Align ``flight`` with ``filter_name`` and score it; the summary row."""
+def mounting_error_arcmin(output_bag: Path, truth: dict) -> float:
+    """Norm of the rotation between the last ``alignment/mounting`` estimate at or before align
+    end and the flight's slave-to-master mounting, arcmin (nan without the topic)."""
+    ts, end, last = io.typestore(), truth["align_end_stamp_ns"], None
+    with io.open_bag(output_bag) as reader:
+        types = io.topic_types(reader)
+        for topic, log_ns, raw in io.messages(reader, ["/alignment/mounting"]):
+            if log_ns <= end:
+                last = ts.deserialize_cdr(raw, types[topic]).vector
+    if last is None:
+        return float("nan")
+    err = (Rotation.from_quat(truth["mount"]["quat_slave_to_master_xyzw"]).inv()
+           * Rotation.from_rotvec([last.x, last.y, last.z])).magnitude()
+    return float(np.degrees(err) * 60.0)
+
+
+def run_one(flight: str, filter_name: str, overrides: dict, work: str,
+            mount_unknown: bool = False) -> dict:
+    """Align ``flight`` with ``filter_name`` and score it; the summary row.  ``mount_unknown``:
+    give the aligner the lever arm only (not the flight's mounting)."""
     truth = R.truth(Path(flight))
-    params = {**R.installation_params(truth),
-              "align_duration_s": float(truth["config"]["align_s"]),
+    install = R.installation_params(truth)
+    if mount_unknown:
+        install.pop("mounting_rpy_deg", None)
+    params = {**install, "align_duration_s": float(truth["config"]["align_s"]),
               "filter": filter_name, **overrides}
     out = Path(work) / f"{Path(flight).name}-{filter_name}"
     try:
         R.align(Path(flight), out, params)
         scored = R.score(Path(flight), out)
+        mount_err = mounting_error_arcmin(out, truth)
     finally:
         shutil.rmtree(out, ignore_errors=True)
     row = R.summary(scored, R.oracle(Path(flight)))
     row.update(scenario=truth["config"]["scenario"], seed=int(truth["config"]["seed"]),
-               filter=filter_name)
+               filter=filter_name, mount_err_arcmin=mount_err)
     return row
 
 
 def table(rows: list[dict], scenarios, filters) -> str:
     """The per-flight rows and the medians per scenario and filter, as text."""
     head = (f"{'scenario':<10} {'seed':>4} {'filter':<7} {'ratio':>7} {'10-min m':>9} "
-            f"{'floor m':>8} {'gyro dph':>9} {'roll_am':>8} {'pitch_am':>8} {'head_am':>8}")
+            f"{'floor m':>8} {'gyro dph':>9} {'roll_am':>8} {'pitch_am':>8} {'head_am':>8} "
+            f"{'mount_am':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['scenario']:<10} {r['seed']:>4} {r['filter']:<7} {r['ratio']:>7.2f} "
                      f"{r['final_pos_m']:>9.1f} {r['floor_m']:>8.1f} {r['gyro_err_dph']:>9.3f} "
                      f"{r['roll_arcmin']:>8.3f} {r['pitch_arcmin']:>8.3f} "
-                     f"{r['heading_arcmin']:>8.3f}")
+                     f"{r['heading_arcmin']:>8.3f} {r['mount_err_arcmin']:>8.3f}")
     lines += ["", "median over seeds (|x| for the errors)",
               f"{'scenario':<10} {'filter':<7} {'n':>3} {'ratio':>7} {'gyro dph':>9} "
-              f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7}"]
+              f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7} {'mount':>7}"]
     for sc in scenarios:
         for f in filters:
             sel = [r for r in rows if r["scenario"] == sc and r["filter"] == f]
@@ -85,7 +130,8 @@ def table(rows: list[dict], scenarios, filters) -> str:
 
             lines.append(f"{sc:<10} {f:<7} {len(sel):>3} {med('ratio'):>7.2f} "
                          f"{med('gyro_err_dph'):>9.3f} {med('roll_arcmin'):>7.3f} "
-                         f"{med('pitch_arcmin'):>7.3f} {med('heading_arcmin'):>7.3f}")
+                         f"{med('pitch_arcmin'):>7.3f} {med('heading_arcmin'):>7.3f} "
+                         f"{med('mount_err_arcmin'):>7.3f}")
     return "\n".join(lines)
 
 
@@ -128,6 +174,9 @@ def main(argv=None) -> int:
     ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
                     help="extra align-bag parameter override (repeatable)")
     ap.add_argument("--tag", default=None, help="results file name (default from the options)")
+    ap.add_argument("--mount-deg-max", type=float, default=None, metavar="X",
+                    help="a mounting per seed, uniform in +-X deg per axis, not told to the "
+                         "aligner")
     a = ap.parse_args(argv)
     if R.referee_dir() is None:
         print(f"the referee is absent (expected at {R.REFEREE_DIR}; set REFEREE_DIR)",
@@ -144,7 +193,9 @@ def main(argv=None) -> int:
     rows: list[dict] = []
     failures: list[str] = []
     with ProcessPoolExecutor(a.jobs) as ex, tempfile.TemporaryDirectory() as work:
-        futs = {ex.submit(prepare, a.cache, sc, s): (sc, s) for sc, s in flights_args}
+        mounts = {s: (mount_draw(s, a.mount_deg_max) if a.mount_deg_max is not None else None)
+                  for s in a.seeds}
+        futs = {ex.submit(prepare, a.cache, sc, s, mounts[s]): (sc, s) for sc, s in flights_args}
         flights = []
         for fut in tqdm(as_completed(futs), total=len(futs), desc="flights + oracle"):
             try:
@@ -153,7 +204,8 @@ def main(argv=None) -> int:
                 failures.append(f"{futs[fut]}: {err}")
         # The default filter first, so that an interrupted run has its figures.
         order = sorted(a.filters, key=lambda f: f != "achinf")
-        futs = {ex.submit(run_one, fl, f, overrides, work): (Path(fl).name, f)
+        unknown = a.mount_deg_max is not None
+        futs = {ex.submit(run_one, fl, f, overrides, work, unknown): (Path(fl).name, f)
                 for f in order for fl in sorted(flights)}
         for fut in tqdm(as_completed(futs), total=len(futs), desc="align + score"):
             try:
@@ -165,7 +217,10 @@ def main(argv=None) -> int:
                 fh.write(json.dumps(rows[-1]) + "\n")
     rows.sort(key=lambda r: (a.scenarios.index(r["scenario"]), r["seed"],
                              a.filters.index(r["filter"])))
-    title = (f"align-bag defaults + lever arm/mounting + align_duration_s"
+    given = ("lever arm (mounting unknown, up to "
+             f"{a.mount_deg_max:g} deg per axis)" if a.mount_deg_max is not None
+             else "lever arm/mounting")
+    title = (f"align-bag defaults + {given} + align_duration_s"
              + (f"; overrides {overrides}" if overrides else ""))
     text = f"{title}\n\n{table(rows, a.scenarios, a.filters)}"
     if failures:

@@ -13,7 +13,8 @@ Outputs: the seven topics of ``OUTPUT_TOPICS`` at every epoch, stamped at the ep
 stamp) with log time = stamp, and ``/diagnostics`` (a DiagnosticArray of the status) at the
 first epoch of every ``diagnostics_period_s`` of bag time, as the node's timer; with the node
 parameter ``shadow_filters``, each shadow filter's estimates under ``alignment/<filter>/`` as
-the node publishes them; all under ``namespace``.  The status's input ages are taken at the
+the node publishes them; a model with mounting states, ``alignment/mounting`` and
+``alignment/mounting_std`` at every epoch; all under ``namespace``.  The status's input ages are taken at the
 epoch's stamp.
 
 Topics: the contract's relative names resolved under ``namespace`` (default '/'), or any bag
@@ -228,8 +229,9 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
     from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
     from transfer_alignment.ros.convert import MessageTypes
     from transfer_alignment.ros.intake import MessageIntake
-    from transfer_alignment.ros.outputs import (MODEL_WEIGHTS_TOPIC, OUTPUT_TOPICS,
-                                                OutputBuilder, model_weights_msg, shadow_topics)
+    from transfer_alignment.ros.outputs import (MODEL_WEIGHTS_TOPIC, MOUNTING_TOPICS,
+                                                OUTPUT_TOPICS, OutputBuilder, has_mounting,
+                                                model_weights_msg, shadow_topics)
     from transfer_alignment.ros.qos import output_qos
 
     from . import cdr
@@ -273,6 +275,10 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                                           weights_type, qos)
                             if params["model"] == "auto" else None)
             encode_weights = cdr.encoder(weights_type)
+            mounting_conns = ([(bag.add_topic(io.resolve(topic, namespace), io.type_string(cls),
+                                              qos), cdr.encoder(io.type_string(cls)))
+                               for topic, cls in MOUNTING_TOPICS.values()]
+                              if has_mounting(params) else [])
             shadow_conns = {
                 name: [(field, bag.add_topic(io.resolve(topic, namespace), io.type_string(cls),
                                              qos), cdr.encoder(io.type_string(cls)))
@@ -293,6 +299,10 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                                                   [msgs.status])
                         bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
                         next_diag_ns = log_ns + diag_period_ns
+                    mounting = builder.mounting(out) if mounting_conns else None
+                    if mounting is not None:
+                        for (conn, encode), msg in zip(mounting_conns, mounting):
+                            bag.write_raw(conn, log_ns, encode(msg))
                     if weights_conn is not None and out.model_weights:
                         bag.write_raw(weights_conn, log_ns, encode_weights(model_weights_msg(out)))
                     kept.add(out)

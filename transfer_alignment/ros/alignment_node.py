@@ -19,6 +19,8 @@ and the Aligner, and publishes every output of the contract for each aligner out
 - ``alignment/reset`` (std_srvs/Trigger): restart the alignment from the master.
 - ``shadow_filters`` (e.g. ``kf,hinf``): those filters run beside the main one on the same
   stream (align/shadow.py) and publish their estimates under ``alignment/<filter>/``.
+- A model with mounting states: ``alignment/mounting`` and ``alignment/mounting_std``
+  (outputs.MOUNTING_TOPICS) at every output.
 - Parameters: the aligner's table plus the node's own, declared with descriptions and ranges,
   validated at start-up; live ones go to ``Aligner.set_params`` (a refusal refuses the change).
 
@@ -42,8 +44,8 @@ from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 from .diagnostics import DiagnosticsPublisher, status, status_name
 from .intake import (INTAKE_PARAMETERS, MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
                      MessageIntake)
-from .outputs import (MODEL_WEIGHTS_TOPIC, OUTPUT_TOPICS, SHADOW_FIELDS, OutputBuilder,
-                      model_weights_msg, shadow_topics)
+from .outputs import (MODEL_WEIGHTS_TOPIC, MOUNTING_TOPICS, OUTPUT_TOPICS, SHADOW_FIELDS,
+                      OutputBuilder, has_mounting, model_weights_msg, shadow_topics)
 from .parameters import NodeParameters
 from .qos import SENSOR_DEPTH, input_qos, output_qos
 from .runtime import EXECUTOR_PARAMETER, run_node
@@ -94,6 +96,10 @@ class AlignmentNode(Node):
             name: {f: self.create_publisher(kind, topic, qos)
                    for f, (topic, kind) in shadow_topics(name).items()}
             for name in shadows}
+        #: Models with mounting states: the publishers of MOUNTING_TOPICS (empty otherwise).
+        self._mounting_pubs = ({f: self.create_publisher(kind, topic, qos)
+                                for f, (topic, kind) in MOUNTING_TOPICS.items()}
+                               if has_mounting(self.parameters.aligner_values) else {})
         #: ``model: auto``: the publisher of the bank's weights (None otherwise).
         self._weights_pub = (self.create_publisher(MODEL_WEIGHTS_TOPIC[1], MODEL_WEIGHTS_TOPIC[0],
                                                    qos)
@@ -160,6 +166,10 @@ class AlignmentNode(Node):
                 **self.intake.values(now_s), "outputs_published": self.outputs_published})
             pubs["slave_odometry"].publish(odom)
             pubs["slave_fix"].publish(fix)
+            mounting = self.builder.mounting(out) if self._mounting_pubs else None
+            if mounting is not None:
+                for field, msg in zip(MOUNTING_TOPICS, mounting):
+                    self._mounting_pubs[field].publish(msg)
             if self._weights_pub is not None and out.model_weights:
                 self._weights_pub.publish(model_weights_msg(out))
             self.diagnostics.update(st)

@@ -370,7 +370,8 @@ class AlignmentMessages(NamedTuple):
     xi: Float64
 
 
-def _vector3_stamped(cls: type, stamp: tuple[int, int], frame_id: str, v) -> Vector3Stamped:
+def vector3_stamped(cls: type, stamp: tuple[int, int], frame_id: str, v) -> Vector3Stamped:
+    """A ``cls`` (Vector3Stamped) of the 3-vector ``v`` stamped ``stamp`` (sec, nanosec)."""
     msg = cls()
     h = msg.header
     h.stamp.sec, h.stamp.nanosec = stamp
@@ -386,9 +387,9 @@ def alignment_msgs(out: AlignmentOutput, body_frame_id: str, nav_frame_id: str =
     accelerometer bias (m/s^2) in the slave body frame ``body_frame_id`` (FLU), xi."""
     v3, stamp = types.Vector3Stamped, stamp_parts(out.t)
     return AlignmentMessages(
-        misalignment=_vector3_stamped(v3, stamp, nav_frame_id, out.phi_enu),
-        gyro_bias=_vector3_stamped(v3, stamp, body_frame_id, out.gyro_bias_flu),
-        accel_bias=_vector3_stamped(v3, stamp, body_frame_id, out.accel_bias_flu),
+        misalignment=vector3_stamped(v3, stamp, nav_frame_id, out.phi_enu),
+        gyro_bias=vector3_stamped(v3, stamp, body_frame_id, out.gyro_bias_flu),
+        accel_bias=vector3_stamped(v3, stamp, body_frame_id, out.accel_bias_flu),
         xi=types.Float64(data=float(out.xi)))
 
 

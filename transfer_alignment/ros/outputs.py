@@ -22,7 +22,10 @@ from sensor_msgs.msg import NavSatFix
 from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
 
 from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
+from transfer_alignment.align.params import bank_candidates
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState, NavSolution
+
+from transfer_alignment.model.augmented import layout
 
 from . import convert as C
 from .diagnostics import status_from_output
@@ -76,6 +79,22 @@ def model_weights_msg(out: AlignmentOutput) -> Float64MultiArray:
     return msg
 
 
+#: Models with mounting states (beyond the contract): the mounting estimate ``mu`` (rotation
+#: vector, rad, slave body FLU axes, from the configured ``mounting_rpy_deg`` to the estimated
+#: slave-to-master mounting: ``C_mount = C_configured exp([mu x])``) and its standard deviation
+#: (rad, per axis), Vector3Stamped in the slave body frame.
+MOUNTING_TOPICS: dict[str, tuple[str, type]] = {
+    "mounting": ("alignment/mounting", Vector3Stamped),
+    "mounting_std": ("alignment/mounting_std", Vector3Stamped),
+}
+
+
+def has_mounting(params: Mapping[str, Any]) -> bool:
+    """Whether the aligner parameters ``params`` (model, bank_models) estimate the mounting."""
+    models = bank_candidates(params) if params["model"] == "auto" else [params["model"]]
+    return any(layout(m).mounting is not None for m in models)
+
+
 #: The estimate topics a shadow filter publishes under alignment/<filter>/.
 SHADOW_FIELDS = ("misalignment", "gyro_bias", "accel_bias", "xi")
 
@@ -108,6 +127,16 @@ class OutputBuilder:
     def estimates(self, out: AlignmentOutput) -> C.AlignmentMessages:
         """The estimate messages of ``out`` (misalignment, gyro and accelerometer bias, xi)."""
         return C.alignment_msgs(out, self.slave_frame, MISALIGNMENT_FRAME, self.types)
+
+    def mounting(self, out: AlignmentOutput) -> tuple[Vector3Stamped, Vector3Stamped] | None:
+        """The mounting estimate and its std of ``out`` (:data:`MOUNTING_TOPICS`, frame
+        ``slave_frame``), or None when ``out`` has no mounting estimate."""
+        if "mounting_rad_flu" not in out.extra:
+            return None
+        value, std = out.extra["mounting_rad_flu"]
+        stamp = C.stamp_parts(out.t)
+        return (C.vector3_stamped(self.types.Vector3Stamped, stamp, self.slave_frame, value),
+                C.vector3_stamped(self.types.Vector3Stamped, stamp, self.slave_frame, std))
 
     def solution(self, out: AlignmentOutput, origin: Sequence[float] | None = None,
                  values: Mapping[str, Any] | None = None
