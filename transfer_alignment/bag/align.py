@@ -14,8 +14,8 @@ stamp) with log time = stamp, and ``/diagnostics`` (a DiagnosticArray of the sta
 first epoch of every ``diagnostics_period_s`` of bag time, as the node's timer; with the node
 parameter ``shadow_filters``, each shadow filter's estimates under ``alignment/<filter>/`` as
 the node publishes them; a model with mounting states, ``alignment/mounting`` and
-``alignment/mounting_std`` at every epoch; all under ``namespace``.  The status's input ages are taken at the
-epoch's stamp.
+``alignment/mounting_std`` at every epoch; all under ``namespace``.  The status's input ages
+are taken at the epoch's stamp.
 
 Topics: the contract's relative names resolved under ``namespace`` (default '/'), or any bag
 topic remapped onto them (``{"/imu/data": "slave/imu"}``).  A bag without slave/imu,
