@@ -186,6 +186,12 @@ def test_live_node_equals_the_pure_aligner_on_the_same_messages(alignment_node, 
     pubs = {t: source.create_publisher(k, t, qos) for t, k in types.items()}
     recorder = GraphRecorder("nodes_test_live_recorder", context=ros_context,
                              namespace="/nodes_test")
+    from transfer_alignment.ros.outputs import MOUNTING_TOPICS
+    from transfer_alignment.ros.qos import output_qos
+
+    mounting = {f: [] for f in MOUNTING_TOPICS}       # the default model's mounting topics
+    for f, (topic, kind) in MOUNTING_TOPICS.items():
+        recorder.create_subscription(kind, topic, mounting[f].append, output_qos())
     executor.add_node(recorder)
     assert _spin_until(executor, lambda: all(p.get_subscription_count() >= 1
                                              for p in pubs.values()), 10.0)
@@ -194,8 +200,8 @@ def test_live_node_equals_the_pure_aligner_on_the_same_messages(alignment_node, 
         pubs[topic].publish(msg)
         assert _spin_until(executor, lambda: node.intake.last_stamp_ns(topic) == ns, 5.0)
     n_out = node.outputs_published
-    assert _spin_until(executor, lambda: all(len(v) == n_out
-                                             for v in recorder.messages.values()), 5.0)
+    assert _spin_until(executor, lambda: all(len(v) == n_out for v in (
+        *recorder.messages.values(), *mounting.values())), 5.0)
     executor.remove_node(recorder)
     recorder.destroy_node()
 
@@ -214,6 +220,11 @@ def test_live_node_equals_the_pure_aligner_on_the_same_messages(alignment_node, 
         np.testing.assert_allclose(a.accel_bias_flu, b.accel_bias_flu, rtol=1e-12, atol=1e-20)
         np.testing.assert_allclose(a.nav.v_enu, b.nav.v_enu, rtol=1e-12, atol=1e-9)
         assert a.xi == b.xi or (math.isnan(a.xi) and math.isnan(b.xi))
+    for field, k in (("mounting", 0), ("mounting_std", 1)):
+        got = [[m.vector.x, m.vector.y, m.vector.z] for m in mounting[field]]
+        np.testing.assert_allclose(got, [b.extra["mounting_rad_flu"][k] for b in offline],
+                                   rtol=1e-12, atol=1e-18)
+        assert {m.header.frame_id for m in mounting[field]} == {node.builder.slave_frame}
 
 
 @pytest.mark.parametrize("args, name", [
