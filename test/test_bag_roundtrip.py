@@ -134,7 +134,9 @@ def test_align_bag_writes_every_output_topic_of_every_epoch(made, tmp_path):
     msgs = read_back(tmp_path / "out")
     topics = ["/alignment/misalignment", "/alignment/gyro_bias", "/alignment/accel_bias",
               "/alignment/xi", "/alignment/status", "/slave/odometry", "/slave/fix"]
-    assert sorted(msgs) == sorted(topics + ["/diagnostics"])
+    # The contract's topics, and beside them what the default bank adds (weights, mounting).
+    assert sorted(msgs) == sorted(topics + ["/diagnostics", "/alignment/model_weights",
+                                            "/alignment/mounting", "/alignment/mounting_std"])
     for topic in topics:
         assert len(msgs[topic]) == len(outs), topic
     for k, out in enumerate(outs):

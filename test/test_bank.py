@@ -69,7 +69,7 @@ def test_candidate_parameters_and_their_checks():
     cands = bank.candidate_params(p)
     assert list(cands) == ["full15", "full21"]
     assert all(c == {**p, "model": name} for name, c in cands.items())
-    assert P.param("model").default != "auto"
+    assert P.param("model").default == "auto"
     for bad in ("full15", "full15,full15", "full15,auto", "full15,nope"):
         with pytest.raises(P.ParameterError, match="bank_models"):
             P.validate({"model": "auto", "bank_models": bad})
