@@ -294,8 +294,9 @@ def _flight(complex_effects=None):
 
 def _align(flight, **params):
     """Outputs, errors and the index of the end of alignment; the installation known exactly
-    unless ``params`` say otherwise."""
-    p = {**run.installation_params(flight.truth), **params}
+    and the paper's model (the reference every option is measured against) unless ``params``
+    say otherwise."""
+    p = {**run.installation_params(flight.truth), "model": "paper12", **params}
     outputs = run.align_flight(flight, run.load_params(None, p))
     errors = metrics.run_errors(outputs, flight.truth)
     return outputs, errors, errors.at(flight.slave.t[0] + flight.truth.align_duration_s)
@@ -427,7 +428,8 @@ def test_delay_estimate_does_not_depend_on_how_the_streams_interleave(rigid_flig
     wait for the master data that time needs, so arrival order changes nothing."""
     events = list(run.flight_events(rigid_flight))[: 200 * 20 * 3]
     p = run.load_params(None, {**run.installation_params(rigid_flight.truth),
-                               "estimate_delay": True, "master_latency_s": 0.0})
+                               "estimate_delay": True, "master_latency_s": 0.0,
+                               "model": "paper12"})
     late, masters = [], []
     for kind, s in events:       # every master message arrives 0.1 s late
         if kind == "slave_imu":
