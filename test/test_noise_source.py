@@ -281,10 +281,13 @@ WRONG = {"lever arm": dict(lever_arm_m=[0.0, 0.0, 0.0]),
 
 
 @pytest.mark.parametrize("wrong", sorted(WRONG))
-def test_aligned_is_withheld_while_the_innovations_are_inconsistent(flight, good, wrong):
+def test_aligned_is_withheld_while_the_innovations_are_inconsistent(flight, wrong):
+    # The paper's model: its stds converge whatever the lever arm, so the innovation test alone
+    # is what withholds ALIGNED (the bank's mounting states may not converge at all here).
+    good = _align(flight, _events(flight), model="paper12")
     assert _aligned(good)
     assert np.all(np.abs(flight.truth.lever_arm_m) > 0.2)
-    bad = _align(flight, _events(flight), **WRONG[wrong])
+    bad = _align(flight, _events(flight), model="paper12", **WRONG[wrong])
     withheld = [o for o in bad if o.reason.startswith("ALIGNED withheld: innovations")]
     assert withheld and all(o.state == AlignmentState.ALIGNING for o in withheld)
     assert all("innovations" in o.advice and o.quality < 1.0 for o in withheld)
@@ -308,10 +311,9 @@ SHORT = ["--align-s", "30", "--nav-s", "5"]
                     reason=f"the referee is absent (expected at {REFEREE})")
 @pytest.mark.parametrize("scenario", [
     "nominal",
-    # The paper's 12 states know nothing of the slave-only flexure (0.05 deg, about 3 arcmin
-    # rms) and the Markov drift: their stds do not cover them (model flex21 would).
-    pytest.param("disturbed", marks=pytest.mark.xfail(
-        strict=True, reason="flexure and Markov drift are outside the 12-state model"))])
+    # The slave-only flexure (0.05 deg, about 3 arcmin rms): the default bank's full21 carries
+    # it (the paper's 12 states alone do not cover it).
+    "disturbed"])
 def test_referee_errors_at_align_end_are_within_three_reported_sigma(tmp_path, scenario):
     """A referee flight (its own generator, conventions and noise, covariances in its
     messages): at align end every misalignment and gyro drift error (the scorer's, against

@@ -37,9 +37,12 @@ SEED = 21
 #: filter's own figures.  disturbed: the slave-only flexure (0.05 deg = 3' rms, correlated
 #: over about 1 s, so some 30 independent looks in 30 s) bounds the attitude at 3 sigma = 10',
 #: the drift at 3 sigma of 3'/(30 s)/sqrt(30/12) = 4 deg/h per axis, and the accel bias at g x
-#: the tilt bound.  Measured on seed 21: nominal 0.03', 0.12 deg/h, 0.01 mg; disturbed 2.1',
-#: 8.4 deg/h, 0.28 mg.
-BOUNDS = {"nominal": dict(attitude_arcmin=1.0, gyro_dph=1.0, accel_mg=0.1),
+#: the tilt bound.  The horizontal accel bias, nominal: with the default model's mounting
+#: states it separates from the level mounting only through the heading changes of 30 s, so
+#: the bound is the prior's (init_accel_bias_std_mg 0.2 mg, against its 0.16 mg norm here).
+#: Measured on seed 21: nominal 0.03', 0.12 deg/h, 0.16 mg (0.01 with the paper's 12 states);
+#: disturbed 2.1', 8.4 deg/h, 0.28 mg.
+BOUNDS = {"nominal": dict(attitude_arcmin=1.0, gyro_dph=1.0, accel_mg=0.3),
           "disturbed": dict(attitude_arcmin=10.0, gyro_dph=20.0, accel_mg=3.0)}
 
 

@@ -368,7 +368,7 @@ def test_a_corrupted_filter_fails_with_the_previous_estimates_and_restarts(corru
     FAILED, reported with the last healthy estimates, and the alignment starts over."""
     events = rest(8.0)
     k = len(events) // 2
-    al = Aligner()
+    al = Aligner({"model": "paper12"})   # one filter to corrupt
     before = feed(al, events[:k])
     f = al.loop.filter
     update = f.update

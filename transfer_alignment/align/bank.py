@@ -145,6 +145,11 @@ class ModelBank:
             lp.healthy = value
 
     @property
+    def filter(self):
+        """The most probable candidate's filter."""
+        return self.best.filter
+
+    @property
     def noise_sources(self) -> dict[str, str]:
         return self.best.noise_sources
 
@@ -181,9 +186,13 @@ class ModelBank:
         likelihoods of their innovations; the most probable candidate's Epoch (the first
         failure, named, when one failed)."""
         self._cache = None
+        healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
         for name, ep in zip(self.names, eps):
             if ep.failure:
+                # The last healthy state is the bank's: the epoch before, for every candidate.
+                for lp, h in zip(self.loops, healthy):
+                    lp.healthy = h
                 key, reason = ep.failure
                 return ep._replace(failure=(key, f"{name}: {reason}"))
         if m is not None and not self.free_inertial and not any(ep.coasted for ep in eps):
