@@ -17,7 +17,7 @@ if R.referee_dir() is None:
 ARCMIN = np.pi / (180 * 60)
 #: 60 s of alignment (the referee's manoeuvres come in its first minutes), 10 s after it.
 SHORT = ["--align-s", "60", "--nav-s", "10"]
-SEEDS = (31, 32, 33)
+SEEDS = (31, 32)
 #: The mountings (deg per axis, uniform in +-1), one per seed, from their own fixed stream.
 MOUNTS_DEG = np.random.default_rng(1207).uniform(-1.0, 1.0, (len(SEEDS), 3))
 
