@@ -60,14 +60,13 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import lapack
 
 from .base import Filter, StepDiagnostics, cholesky_lower, require_positive, tri_inv_lower
-from .hinf import XI_PAPER, hinf_posterior, resolve_l_weights, weighted
+from . import kernels
+from .hinf import XI_PAPER, hinf_posterior, ones_if_none, resolve_l_weights
 from .kalman import kalman_step
 from .noise_adaptation import SageHusaR
 
-_syevd = lapack.dsyevd
 #: Values of ``order``.
 ORDERS = ("adapt_first", "check_first")
 #: Names accepted by ``innovation_weight`` besides None (R^-1) and a matrix.
@@ -147,7 +146,7 @@ class AdaptiveHInfFilter(Filter):
         iR = tri_inv_lower(cR)                          # R^-1 = iR^T iR
         self.R = R
         adapt_first = self.order == "adapt_first"
-        s = kalman_step(x, P, z, H, R, self._eye)
+        s = kalman_step(x, P, z, H, R)
         phi = self._phi(s.innovation, iR, s.nis)
         if adapt_first:
             xi, bound = self._adapt_xi(phi, s.Y)
@@ -163,7 +162,7 @@ class AdaptiveHInfFilter(Filter):
                 fallback = "kalman_prior"
             else:
                 compensated, P_used = True, P_cp
-                s = kalman_step(x, P_cp, z, H, R, self._eye)
+                s = kalman_step(x, P_cp, z, H, R)
         if not adapt_first:
             xi, bound = self._adapt_xi(phi, s.Y)
         if fallback:
@@ -195,7 +194,7 @@ class AdaptiveHInfFilter(Filter):
         if math.isinf(phi):
             xi = math.inf
         else:
-            lam = _syevd(weighted(Y, self.l_weights)[1], compute_v=0)[0][-1]
+            lam = kernels.lambda_max(Y, ones_if_none(self.l_weights, Y.shape[0]))
             xi = (1.0 + phi) * math.sqrt(max(lam, 0.0))
         if xi < self.xi_min:
             return self.xi_min, "min"

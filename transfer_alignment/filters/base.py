@@ -9,7 +9,8 @@ A filter step is ``predict(Phi, Qd)`` followed by ``update(z, H, R)``; ``update`
 recursion (Eq. 40), which bounds rather than equals the error covariance.
 
 Positive definiteness is always tested by Cholesky factorisation (LAPACK ``dpotrf``), never by
-eigenvalue signs; inverses are applied by triangular or Cholesky solves.
+eigenvalue signs; inverses are applied by triangular or Cholesky solves.  The matrix work of
+every step runs in the compiled kernels of :mod:`.kernels`.
 """
 from __future__ import annotations
 
@@ -19,8 +20,9 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.linalg import lapack
 
+from . import kernels
+
 _potrf = lapack.dpotrf
-_potrs = lapack.dpotrs
 _trtri = lapack.dtrtri
 
 #: Keys of the cumulative event counters in :attr:`StepDiagnostics.counts`: measurement
@@ -68,16 +70,17 @@ def cholesky_lower(A: np.ndarray) -> np.ndarray | None:
     return c
 
 
-def cho_solve_lower(c: np.ndarray, B: np.ndarray) -> np.ndarray:
-    """Solve (c c^T) X = B for X, ``c`` lower Cholesky factor, ``B`` (k,) or (k, j)."""
-    return _potrs(c, B, lower=1)[0]
-
-
 def tri_inv_lower(c: np.ndarray) -> np.ndarray:
     """Inverse of the lower triangular ``c`` (LAPACK ``dtrtri``).  Used instead of multi-column
     triangular solves, which OpenBLAS may run multi-threaded even at n = 12, at a large cost
     in latency on a loaded machine."""
     return _trtri(c, lower=1)[0]
+
+
+def contiguous(a) -> np.ndarray:
+    """``a`` as a C-contiguous float64 array (no copy when it is one): what the kernels of
+    :mod:`.kernels` take."""
+    return np.ascontiguousarray(a, dtype=float)
 
 
 def symmetrise(A: np.ndarray) -> np.ndarray:
@@ -123,7 +126,6 @@ class Filter:
             raise ValueError("P0 must be positive definite")
         self.x = x
         self.P = symmetrise(P)
-        self._eye = np.eye(n)
         self._counts = dict.fromkeys(COUNT_KEYS, 0)
 
     @property
@@ -143,9 +145,10 @@ class Filter:
 
     def predict(self, Phi: np.ndarray, Qd: np.ndarray) -> None:
         """Time update (Eq. 36 and the last two terms of Eq. 40): x = Phi x,
-        P = Phi P Phi^T + Qd, with ``Qd`` already discretised over the step."""
-        self.x = Phi @ self.x
-        self.P = symmetrise(Phi @ self.P @ Phi.T + Qd)
+        P = Phi P Phi^T + Qd, with ``Qd`` already discretised over the step; the result
+        symmetric (:func:`.kernels.predict`)."""
+        self.x, self.P = kernels.predict(contiguous(self.x), contiguous(self.P),
+                                         contiguous(Phi), contiguous(Qd))
 
     def update(self, z: np.ndarray, H: np.ndarray, R: np.ndarray) -> StepDiagnostics:
         """Measurement update with measurement ``z`` (m,), matrix ``H`` (m, n) and noise ``R``

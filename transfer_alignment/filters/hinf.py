@@ -41,7 +41,8 @@ import math
 
 import numpy as np
 
-from .base import Filter, StepDiagnostics, cholesky_lower, require_positive, tri_inv_lower
+from . import kernels
+from .base import Filter, StepDiagnostics, contiguous, require_positive
 from .kalman import kalman_step
 
 #: Default fixed robustness factor, the paper's baseline (Section 5).
@@ -67,28 +68,18 @@ def resolve_l_weights(hinf_weighting, P0: np.ndarray) -> np.ndarray | None:
     return w
 
 
-def weighted(Y: np.ndarray, l_weights: np.ndarray | None) -> tuple[np.ndarray, np.ndarray]:
-    """(L Y, L Y L^T) for L = diag(``l_weights``), L = I when None."""
-    if l_weights is None:
-        return Y, Y
-    LY = Y * l_weights[:, None]
-    return LY, LY * l_weights
-
-
 def hinf_posterior(Y: np.ndarray, xi: float, l_weights: np.ndarray | None) -> np.ndarray | None:
     """P_post = (I - U) Y = (Y^-1 - xi^-2 L^T L)^-1 (Eqs. 38-40) for L = diag(``l_weights``)
     (L = I when None), or None when condition (33) fails (xi^2 I - L Y L^T not positive
-    definite).  xi = inf gives Y (the Kalman limit).  Exactly symmetric if Y is."""
-    if math.isinf(xi):
-        return Y
-    LY, LYL = weighted(Y, l_weights)
-    A = -LYL
-    A.flat[::A.shape[0] + 1] += xi * xi
-    c = cholesky_lower(A)
-    if c is None:
-        return None
-    B = tri_inv_lower(c) @ LY
-    return Y + B.T @ B
+    definite).  xi = inf gives Y (the Kalman limit).  Exactly symmetric if Y is
+    (:func:`.kernels.hinf_posterior`)."""
+    ok, P_post = kernels.hinf_posterior(Y, xi, ones_if_none(l_weights, Y.shape[0]))
+    return P_post if ok else None
+
+
+def ones_if_none(l_weights: np.ndarray | None, n: int) -> np.ndarray:
+    """The diagonal of L as a C-contiguous array: ``l_weights``, or ones (L = I) when None."""
+    return np.ones(n) if l_weights is None else contiguous(l_weights)
 
 
 class HInfFilter(Filter):
@@ -115,7 +106,7 @@ class HInfFilter(Filter):
     def update(self, z, H, R) -> StepDiagnostics:
         """Kalman gain from the prior P, then the H-infinity posterior matrix for ``predict``."""
         P = self.P
-        s = kalman_step(self.x, P, z, H, R, self._eye)
+        s = kalman_step(self.x, P, z, H, R)
         P_post = hinf_posterior(s.Y, self.xi, self.l_weights)
         failed = P_post is None
         self.x, self.P = s.x, s.Y if failed else P_post

@@ -7,7 +7,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .base import Filter, StepDiagnostics, cho_solve_lower, cholesky_lower, symmetrise
+from . import kernels
+from .base import Filter, StepDiagnostics, contiguous
 
 
 @dataclass(slots=True)
@@ -22,27 +23,22 @@ class KalmanStep:
     nis: float
 
 
-def kalman_step(x: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray, R: np.ndarray,
-                eye: np.ndarray) -> KalmanStep:
-    """Kalman measurement update of prior (``x``, ``P``) with ``z = H x + v``, cov(v) = ``R``;
-    ``eye`` is the n x n identity.
+def kalman_step(x: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray,
+                R: np.ndarray) -> KalmanStep:
+    """Kalman measurement update of prior (``x``, ``P``) with ``z = H x + v``, cov(v) = ``R``.
 
     K = P H^T S^-1 with S = H P H^T + R (Eqs. 37, 41), x+ = x + K (z - H x) (Eq. 42) and the
     Joseph form Y = (I - K H) P (I - K H)^T + K R K^T, which equals (I - K H) P of Eq. 38 for
-    this gain and stays symmetric positive definite under rounding.  Raises
-    ``numpy.linalg.LinAlgError`` if S is not positive definite (R not positive definite).
+    this gain and stays symmetric positive definite under rounding (:func:`.kernels.kalman`).
+    Raises ``numpy.linalg.LinAlgError`` if S is not positive definite (R not positive
+    definite).
     """
-    HP = H @ P
-    c = cholesky_lower(HP @ H.T + R)
-    if c is None:
-        raise np.linalg.LinAlgError("H P H^T + R is not positive definite (check R)")
+    H = contiguous(H)
     innovation = z - H @ x
-    sol = cho_solve_lower(c, np.concatenate((HP, innovation[:, None]), axis=1))
-    K = sol[:, :-1].T
-    w = sol[:, -1]
-    IKH = eye - K @ H
-    Y = symmetrise(IKH @ P @ IKH.T + K @ R @ K.T)
-    return KalmanStep(x + K @ innovation, Y, innovation, float(innovation @ w))
+    ok, xo, Y, nis = kernels.kalman(x, P, innovation, H, contiguous(R))
+    if not ok:
+        raise np.linalg.LinAlgError("H P H^T + R is not positive definite (check R)")
+    return KalmanStep(xo, Y, innovation, nis)
 
 
 class KalmanFilter(Filter):
@@ -53,6 +49,6 @@ class KalmanFilter(Filter):
     def update(self, z, H, R) -> StepDiagnostics:
         """Kalman measurement update; diagnostics carry xi = inf and phi = nan."""
         P = self.P
-        s = kalman_step(self.x, P, z, H, R, self._eye)
+        s = kalman_step(self.x, P, z, H, R)
         self.x, self.P = s.x, s.Y
         return self._diagnostics(self.xi, math.nan, s.innovation, s.nis, P_used=P)

@@ -1,0 +1,226 @@
+"""The filters' matrix work compiled with numba: time update, Kalman measurement step,
+H-infinity posterior and lambda_max of Eq. 51, each one call from Python on C-contiguous float64
+arrays (n = 12...24 states, m = 5...6 measurements: a numpy expression costs more in call
+overhead than in arithmetic at these sizes).
+
+The equations are those of :mod:`.kalman`, :mod:`.hinf` and :mod:`.adaptive_hinf`, whose
+docstrings give them; test/reference_filters.py keeps the numpy implementation they replaced,
+which test_filters.py compares them with (they agree to rounding: the order of the sums
+differs from BLAS's).  Positive definiteness is tested by the Cholesky factorisation itself
+(a pivot not > 0, or not finite, fails it).
+
+Compiled at import for fixed signatures and cached on disk (``cache=True``) like
+:mod:`transfer_alignment.nav.strapdown`: in ``__pycache__/`` beside this file, or numba's
+user-wide cache directory where that is not writable; ``NUMBA_CACHE_DIR`` overrides both.
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import types as nt
+
+_V = nt.float64[::1]
+_M = nt.float64[:, ::1]
+_F8 = nt.float64
+_jit = numba.njit(cache=True)
+
+
+@_jit
+def _cholesky(A, L) -> bool:
+    """Lower Cholesky factor of the symmetric ``A`` (lower triangle read) into ``L`` (upper
+    triangle zeroed); False when a pivot is not > 0 or not finite."""
+    n = A.shape[0]
+    for j in range(n):
+        s = A[j, j]
+        for k in range(j):
+            s -= L[j, k] * L[j, k]
+        if not (s > 0.0 and s < math.inf):
+            return False
+        d = math.sqrt(s)
+        L[j, j] = d
+        for i in range(j):
+            L[i, j] = 0.0
+        for i in range(j + 1, n):
+            s = A[i, j]
+            for k in range(j):
+                s -= L[i, k] * L[j, k]
+            L[i, j] = s / d
+    return True
+
+
+@_jit
+def _forward(L, B) -> None:
+    """B <- L^-1 B in place (``L`` lower triangular, ``B`` (k, j))."""
+    k, j = B.shape
+    for c in range(j):
+        for i in range(k):
+            s = B[i, c]
+            for r in range(i):
+                s -= L[i, r] * B[r, c]
+            B[i, c] = s / L[i, i]
+
+
+@_jit
+def _backward_t(L, B) -> None:
+    """B <- L^-T B in place (``L`` lower triangular, ``B`` (k, j))."""
+    k, j = B.shape
+    for c in range(j):
+        for i in range(k - 1, -1, -1):
+            s = B[i, c]
+            for r in range(i + 1, k):
+                s -= L[r, i] * B[r, c]
+            B[i, c] = s / L[i, i]
+
+
+@numba.njit(nt.Tuple((_V, _M))(_V, _M, _M, _M), cache=True)
+def predict(x, P, Phi, Qd):
+    """x = Phi x and P = sym(Phi P Phi^T + Qd) (``Filter.predict``), as new arrays."""
+    n = x.shape[0]
+    xo = np.empty(n)
+    for i in range(n):
+        s = 0.0
+        for k in range(n):
+            s += Phi[i, k] * x[k]
+        xo[i] = s
+    A = np.empty((n, n))             # Phi P
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = 0.0
+        for k in range(n):
+            a = Phi[i, k]
+            if a != 0.0:
+                for j in range(n):
+                    A[i, j] += a * P[k, j]
+    Po = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += A[i, k] * Phi[j, k]
+            Po[i, j] = s
+    for i in range(n):             # the lower triangle of Phi P Phi^T + Qd, Qd symmetrised
+        Po[i, i] += Qd[i, i]
+        for j in range(i):
+            v = Po[i, j] + 0.5 * (Qd[i, j] + Qd[j, i])
+            Po[i, j] = v
+            Po[j, i] = v
+    return xo, Po
+
+
+@numba.njit(nt.Tuple((nt.boolean, _V, _M, _F8))(_V, _M, _V, _M, _M), cache=True)
+def kalman(x, P, nu, H, R):
+    """Kalman measurement step of ``kalman.kalman_step`` with the innovation ``nu`` = z - H x:
+    (ok, x+, Y (Joseph form), nu^T S^-1 nu); ok False (and the rest placeholders) when
+    S = H P H^T + R is not positive definite."""
+    n, m = x.shape[0], nu.shape[0]
+    HP = np.zeros((m, n))
+    for i in range(m):
+        for k in range(n):
+            h = H[i, k]
+            if h != 0.0:
+                for j in range(n):
+                    HP[i, j] += h * P[k, j]
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = R[i, j]
+            for k in range(n):
+                s += HP[i, k] * H[j, k]
+            S[i, j] = s
+    c = np.empty((m, m))
+    if not _cholesky(S, c):
+        return False, x, P, math.nan
+    # [K^T, w] = S^-1 [H P, nu]
+    B = np.empty((m, n + 1))
+    for i in range(m):
+        for j in range(n):
+            B[i, j] = HP[i, j]
+        B[i, n] = nu[i]
+    _forward(c, B)
+    nis = 0.0
+    for i in range(m):
+        nis += B[i, n] * B[i, n]
+    _backward_t(c, B)
+    xo = np.empty(n)
+    for i in range(n):
+        s = x[i]
+        for k in range(m):
+            s += B[k, i] * nu[k]
+        xo[i] = s
+    # Joseph form (I - K H) P (I - K H)^T + K R K^T
+    IKH = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            s = 1.0 if i == j else 0.0
+            for k in range(m):
+                s -= B[k, i] * H[k, j]
+            IKH[i, j] = s
+    A = np.zeros((n, n))            # (I - K H) P
+    for i in range(n):
+        for k in range(n):
+            a = IKH[i, k]
+            if a != 0.0:
+                for j in range(n):
+                    A[i, j] += a * P[k, j]
+    KR = np.zeros((n, m))
+    for i in range(n):
+        for k in range(m):
+            a = B[k, i]
+            for j in range(m):
+                KR[i, j] += a * R[k, j]
+    Y = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += A[i, k] * IKH[j, k]
+            for k in range(m):
+                s += KR[i, k] * B[k, j]
+            Y[i, j] = s
+    for i in range(n):
+        for j in range(i):
+            Y[j, i] = Y[i, j]
+    return True, xo, Y, nis
+
+
+@numba.njit(nt.Tuple((nt.boolean, _M))(_M, _F8, _V), cache=True)
+def hinf_posterior(Y, xi, lw):
+    """``hinf.hinf_posterior`` for L = diag(``lw``): (ok, Y + B^T B) with B = C^-1 L Y and
+    C the Cholesky factor of xi^2 I - L Y L^T; ok False (Y returned) when that is not
+    positive definite, i.e. condition (33) fails.  xi = inf gives (True, Y)."""
+    if math.isinf(xi):
+        return True, Y
+    n = Y.shape[0]
+    LY = np.empty((n, n))
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            LY[i, j] = Y[i, j] * lw[i]
+            A[i, j] = -(LY[i, j] * lw[j])
+        A[i, i] += xi * xi
+    c = np.empty((n, n))
+    if not _cholesky(A, c):
+        return False, Y
+    _forward(c, LY)
+    out = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += LY[k, i] * LY[k, j]
+            out[i, j] = Y[i, j] + s
+            out[j, i] = Y[j, i] + s
+    return True, out
+
+
+@numba.njit(_F8(_M, _V), cache=True)
+def lambda_max(Y, lw):
+    """Largest eigenvalue of L Y L^T, L = diag(``lw``) (Eq. 51)."""
+    n = Y.shape[0]
+    A = np.empty((n, n))
+    for i in range(n):
+        for j in range(n):
+            A[i, j] = Y[i, j] * lw[i] * lw[j]
+    return np.linalg.eigvalsh(A)[-1]
