@@ -409,3 +409,75 @@ def test_bad_adaptive_parameters_raise_naming_the_parameter(params, name):
 def test_bad_filter_set_up_raises_naming_the_parameter(call, name):
     with pytest.raises(ValueError, match=name):
         call()
+
+
+# --- the compiled kernels against the numpy reference ------------------------------------------
+def _close(a, b, rel=1e-12):
+    """a equals b to ``rel`` of b's largest entry."""
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return np.abs(a - b).max() <= rel * max(np.abs(b).max(), 1e-300)
+
+
+@pytest.mark.parametrize("n, m", [(12, 5), (15, 6), (21, 6), (24, 6)])
+def test_kernels_agree_with_the_numpy_reference_to_rounding(n, m):
+    import reference_filters as ref
+
+    from transfer_alignment.filters import kernels
+
+    rng = np.random.default_rng(n)
+    for _ in range(20):
+        x, P, H, R, Phi, Q, z = random_problem(rng, n, m)
+        d = np.exp(rng.uniform(-4.0, 4.0, n))                  # mixed scales: D P D
+        P = d[:, None] * P * d[None, :]
+        xp, Pp = kernels.predict(x, P, Phi, Q)
+        xr, Pr = ref.predict(x, P, Phi, Q)
+        assert _close(xp, xr) and _close(Pp, Pr) and np.array_equal(Pp, Pp.T)
+        nu = z - H @ x
+        ok, xk, Yk, nis = kernels.kalman(x, P, nu, H, R)
+        xr, Yr, nisr = ref.kalman(x, P, nu, H, R)
+        assert ok and _close(xk, xr, 1e-11) and _close(Yk, Yr, 1e-11)
+        assert nis == pytest.approx(nisr, rel=1e-11) and np.array_equal(Yk, Yk.T)
+        lam = np.linalg.eigvalsh(Yr).max()
+        for lw in (np.ones(n), rng.uniform(0.0, 2.0, n)):
+            lam_w = ref.lambda_max(Yr, lw)
+            assert kernels.lambda_max(Yr, lw) == pytest.approx(lam_w, rel=1e-12)
+            for xi in (1.5 * math.sqrt(lam_w), 0.9 * math.sqrt(lam_w), math.inf):
+                ok, Pk = kernels.hinf_posterior(Yr, xi, lw)
+                Pr = ref.hinf_posterior(Yr, xi, lw)
+                assert ok == (Pr is not None)
+                assert _close(Pk, Pr if ok else Yr, 1e-11) and np.array_equal(Pk, Pk.T)
+        assert lam > 0.0
+    # S not positive definite: the kernel says so.
+    x, P, H, R, _, _, z = random_problem(rng, n, m)
+    assert not kernels.kalman(x, P, z - H @ x, H, -(H @ P @ H.T) - R)[0]
+    assert not kernels.kalman(x, P, z - H @ x, H, np.full((m, m), np.nan))[0]
+
+
+@pytest.mark.parametrize("name, params", [("kf", {}), ("hinf", {"xi": 3.0}), ("achinf", {}),
+                                          ("achinf", {"hinf_weighting": "initial_std",
+                                                      "order": "check_first"})])
+def test_filters_on_the_kernels_follow_the_numpy_reference_over_a_run(name, params,
+                                                                      monkeypatch):
+    """300 steps of the mixing system: states, matrices and diagnostics the same to rounding."""
+    import reference_filters as ref
+
+    Phi, Qd, H, R = mixing_system(3)
+    rng = np.random.default_rng(5)
+    zs = rng.normal(size=(300, M))
+
+    def run():
+        f = make_filter(name, np.zeros(N), np.eye(N), **params)
+        diags = []
+        for z in zs:
+            f.predict(Phi, Qd)
+            diags.append(f.update(z, H, R))
+        return f, diags
+
+    f, diags = run()
+    ref.use_reference(monkeypatch)
+    f_ref, diags_ref = run()
+    assert _close(f.x, f_ref.x, 1e-9) and _close(f.P, f_ref.P, 1e-9)
+    for d, r in zip(diags, diags_ref):
+        assert d.counts == r.counts and d.fallback == r.fallback
+        assert d.xi == pytest.approx(r.xi, rel=1e-9)
+        assert d.normalised_innovation_sq == pytest.approx(r.normalised_innovation_sq, rel=1e-9)
