@@ -399,3 +399,36 @@ def test_unknown_discretisation_method_is_rejected():
     F, G, Qc = random_system()
     with pytest.raises(ValueError, match="method"):
         em.discretise(F, G, Qc, 0.1, "euler")
+
+
+@pytest.mark.parametrize("T", [0.005, 0.1, 1.0])
+def test_flexure_closed_form_is_the_exact_discretisation(T):
+    """The compiled closed form (model/kernels.py) of theta'' + 2 beta theta' + beta^2 theta = w
+    per axis against the matrix exponential and the integral of the propagated noise, on both
+    sides of its small-argument series (2 beta T < 2 and beyond)."""
+    from transfer_alignment.model import kernels
+
+    beta, psd = np.array([0.3, 1.0, 8.0]), np.array([2e-6, 1e-4, 3.0])
+    Phi, Qd = kernels.flexure(beta, psd, T)
+    F = np.zeros((6, 6))
+    F[0:3, 3:6] = np.eye(3)
+    F[3:6, 0:3] = np.diag(-beta ** 2)
+    F[3:6, 3:6] = np.diag(-2.0 * beta)
+    G = np.vstack([np.zeros((3, 3)), np.eye(3)])
+    np.testing.assert_allclose(Phi, expm(F * T), rtol=1e-12, atol=1e-14)
+    Q_ref = brute_force_Qd(F, G, np.diag(psd), T)
+    assert np.abs(normalised(Qd - Q_ref, Q_ref)).max() <= 1e-11
+
+
+def test_compiled_taylor_step_is_the_numpy_formula():
+    """kernels.taylor against Phi = I + F T + (F T)^2 / 2, Qd = (Phi GQG Phi^T + GQG) T / 2."""
+    F, G, Qc = realistic_system()
+    T = 0.1
+    Phi, Qd = em.discretise(F, G, Qc, T)
+    FT = F * T
+    Phi_ref = np.eye(12) + FT + 0.5 * FT @ FT
+    GQG = G @ Qc @ G.T
+    Qd_ref = 0.5 * T * (Phi_ref @ GQG @ Phi_ref.T + GQG)
+    np.testing.assert_allclose(Phi, Phi_ref, rtol=1e-14, atol=1e-15)
+    assert np.abs(normalised(Qd - Qd_ref, Qd_ref)).max() <= 1e-13
+    assert np.array_equal(Qd, Qd.T)

@@ -59,6 +59,7 @@ from transfer_alignment.nav.attitude import skew
 
 from . import error_model as em
 from . import full_model as fm
+from . import kernels
 
 MODELS = ("paper12", "mount15", "flex21", "full15", "full21")
 #: The extra blocks of each model.
@@ -298,7 +299,11 @@ def discretise(lay: Layout, F, G, Qc, T: float):
     Phi[:n12, :n12], Qd[:n12, :n12] = Phi12, Qd12
     if lay.flexure_angle is not None:
         f = slice(lay.flexure_angle.start, lay.flexure_rate.stop)
-        Phi[f, f], Qd[f, f] = em.discretise(F[f, f], Gx[f], Qc[k12:, k12:], T, "vanloan")
+        r = lay.flexure_rate.start
+        beta = -0.5 * np.diag(F)[r:r + 3]                  # F[r, r] = -2 beta
+        Phi[f, f], Qd[f, f] = kernels.flexure(np.ascontiguousarray(beta),
+                                              np.ascontiguousarray(np.diag(Qc)[k12:k12 + 3]),
+                                              float(T))
     return Phi, Qd
 
 

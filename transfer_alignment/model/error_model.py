@@ -23,8 +23,9 @@ import math
 import numpy as np
 from scipy.linalg import expm
 
-from transfer_alignment.nav import earth
 from transfer_alignment.nav.attitude import euler_from_dcm, misalignment, wrap_angle
+
+from . import kernels
 
 STATE_NAMES = ("dlat", "dlon", "dVE", "dVN", "phiE", "phiN", "phiU", "bax", "bay",
                "egx", "egy", "egz")
@@ -45,64 +46,11 @@ def system_matrix(lat: float, h: float, v_enu, f_enu, C_b_n) -> np.ndarray:
     ``lat`` (rad), ``h`` (m), ``v_enu`` = [V_E, V_N, V_U] (m/s), ``f_enu`` specific force in
     nav axes (m/s^2, i.e. ``C_b_n @ f_b``), ``C_b_n`` (RFU body -> ENU).  Radii are R_M + h and
     R_N + h; the V_U and dR/dL terms beyond the paper's table are described in the module
-    docstring.
+    docstring.  Compiled: :func:`.kernels.paper_system_matrix`.
     """
-    sl, cl = math.sin(lat), math.cos(lat)
-    tl, secl = sl / cl, 1.0 / cl
-    r_m, r_n = earth.radii(lat)
-    rmh, rnh = r_m + h, r_n + h
-    # Latitude derivatives of the radii divided by R + h (1/rad): dR_N/dL = e^2 sL cL R_N / w,
-    # dR_M/dL = 3 e^2 sL cL R_M / w with w = 1 - e^2 sL^2.
-    k = earth.E2 * sl * cl / (1.0 - earth.E2 * sl * sl)
-    rho_m = 3.0 * k * r_m / rmh
-    rho_n = k * r_n / rnh
-    ve, vn, vu = float(v_enu[0]), float(v_enu[1]), float(v_enu[2])
-    fe, fn, fu = float(f_enu[0]), float(f_enu[1]), float(f_enu[2])
-    om = earth.OMEGA_IE
-    w_e = -vn / rmh                       # omega_in^n
-    w_n = om * cl + ve / rnh
-    w_u = om * sl + ve * tl / rnh
-    # Latitude derivative of omega_en^n and of 2 omega_ie^n + omega_en^n (Coriolis).
-    den_e = vn * rho_m / rmh
-    den_n = -ve * rho_n / rnh
-    den_u = ve * (secl * secl - tl * rho_n) / rnh
-    dcor_n = -2.0 * om * sl + den_n
-    dcor_u = 2.0 * om * cl + den_u
-
-    C = np.asarray(C_b_n, dtype=float)
-    F = np.zeros((N_STATES, N_STATES))
-    # Position.
-    F[0, 0] = -vn * rho_m / rmh
-    F[0, 3] = 1.0 / rmh
-    F[1, 0] = ve * secl * (tl - rho_n) / rnh
-    F[1, 2] = secl / rnh
-    # Velocity (Eq. 1): f x phi - (2 w_ie + w_en) x dV - (2 dw_ie + dw_en) x V + C nabla.
-    F[2, 0] = vn * dcor_u - vu * dcor_n
-    F[2, 2] = vn * tl / rnh - vu / rnh
-    F[2, 3] = 2.0 * om * sl + ve * tl / rnh
-    F[2, 5] = -fu
-    F[2, 6] = fn
-    F[3, 0] = -ve * dcor_u + vu * den_e
-    F[3, 2] = -2.0 * w_u
-    F[3, 3] = -vu / rmh
-    F[3, 4] = fu
-    F[3, 6] = -fe
-    F[2:4, 7:9] = C[0:2, 0:2]
-    # Attitude (Eq. 6): phi x w_in + dw_in - C eps.
-    F[4, 0] = den_e
-    F[4, 3] = -1.0 / rmh
-    F[4, 5] = w_u
-    F[4, 6] = -w_n
-    F[5, 0] = -om * sl + den_n
-    F[5, 2] = 1.0 / rnh
-    F[5, 4] = -w_u
-    F[5, 6] = w_e
-    F[6, 0] = om * cl + den_u
-    F[6, 2] = tl / rnh
-    F[6, 4] = w_n
-    F[6, 5] = -w_e
-    F[4:7, 9:12] = -C
-    return F
+    return kernels.paper_system_matrix(float(lat), float(h), *kernels.floats3(v_enu),
+                                       *kernels.floats3(f_enu),
+                                       np.ascontiguousarray(C_b_n, dtype=float))
 
 
 def noise_input_matrix(C_b_n) -> np.ndarray:
@@ -196,17 +144,17 @@ def discretise(F, G, Qc, T: float, method: str = "taylor"):
     ``Qc`` (6x6) is the continuous white-noise power spectral density of W (units^2 / Hz).
     ``method="taylor"``: Phi = I + F T + (F T)^2 / 2 and the trapezoid rule
     Qd = (Phi G Qc G^T Phi^T + G Qc G^T) T / 2, both with O(T^3) error, and Qd stays positive
-    semidefinite.  ``method="vanloan"``: exact for constant F, G over the step (Van Loan 1978).
+    semidefinite (compiled: :func:`.kernels.taylor`).  ``method="vanloan"``: exact for constant
+    F, G over the step (Van Loan 1978).
     """
     F = np.asarray(F, dtype=float)
     G = np.asarray(G, dtype=float)
-    n = F.shape[0]
-    GQG = G @ np.asarray(Qc, dtype=float) @ G.T
     if method == "taylor":
-        FT = F * T
-        Phi = np.eye(n) + FT + 0.5 * (FT @ FT)
-        Qd = (0.5 * T) * (Phi @ GQG @ Phi.T + GQG)
-    elif method == "vanloan":
+        return kernels.taylor(np.ascontiguousarray(F), np.ascontiguousarray(G),
+                              np.ascontiguousarray(Qc, dtype=float), float(T))
+    if method == "vanloan":
+        n = F.shape[0]
+        GQG = G @ np.asarray(Qc, dtype=float) @ G.T
         M = np.zeros((2 * n, 2 * n))
         M[:n, :n] = -F
         M[:n, n:] = GQG

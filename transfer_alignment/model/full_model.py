@@ -27,14 +27,10 @@ with ``A = d omega_en^n / dV`` (rows ``[0, -1/(R_M+h), 0]``, ``[1/(R_N+h), 0, 0]
 """
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from transfer_alignment.nav import earth
-from transfer_alignment.nav.attitude import skew
-
 from . import error_model as em
+from . import kernels
 
 STATE_NAMES = ("phiE", "phiN", "phiU", "dVE", "dVN", "dVU", "egx", "egy", "egz",
                "bax", "bay", "baz")
@@ -49,25 +45,11 @@ ATTITUDE, VELOCITY, GYRO, ACCEL = slice(0, 3), slice(3, 6), slice(6, 9), slice(9
 
 def system_matrix(lat: float, h: float, v_enu, f_enu, C_b_n) -> np.ndarray:
     """F (12x12) at ``lat`` (rad), ``h`` (m), ``v_enu`` (m/s), specific force ``f_enu`` (m/s^2,
-    nav axes) and attitude ``C_b_n`` (RFU body -> ENU); the equations of the module docstring."""
-    r_m, r_n = earth.radii(lat)
-    rmh, rnh = r_m + h, r_n + h
-    v = np.asarray(v_enu, dtype=float)
-    w_ie = earth.earth_rate_enu(lat)
-    w_en = earth.transport_rate_enu(lat, h, v)
-    A = np.zeros((3, 3))
-    A[0, 1] = -1.0 / rmh
-    A[1, 0] = 1.0 / rnh
-    A[2, 0] = math.tan(lat) / rnh
-    C = np.asarray(C_b_n, dtype=float)
-    F = np.zeros((N_STATES, N_STATES))
-    F[ATTITUDE, ATTITUDE] = -skew(w_ie + w_en)
-    F[ATTITUDE, VELOCITY] = A
-    F[ATTITUDE, GYRO] = -C
-    F[VELOCITY, ATTITUDE] = skew(np.asarray(f_enu, dtype=float))
-    F[VELOCITY, VELOCITY] = -skew(2.0 * w_ie + w_en) + skew(v) @ A
-    F[VELOCITY, ACCEL] = C
-    return F
+    nav axes) and attitude ``C_b_n`` (RFU body -> ENU); the equations of the module docstring
+    (compiled: :func:`.kernels.full_system_matrix`)."""
+    return kernels.full_system_matrix(float(lat), float(h), *kernels.floats3(v_enu),
+                                      *kernels.floats3(f_enu),
+                                      np.ascontiguousarray(C_b_n, dtype=float))
 
 
 def noise_input_matrix(C_b_n) -> np.ndarray:

@@ -1,0 +1,231 @@
+"""The error model's per-epoch matrices compiled with numba: the system matrices F of the
+paper's core (:func:`.error_model.system_matrix`) and of the full core
+(:func:`.full_model.system_matrix`), the Taylor discretisation of the 12 core states
+(:func:`.error_model.discretise`, ``"taylor"``) and the exact discretisation of the flexure
+states (:func:`.augmented.discretise`), each one call from Python: at these sizes numpy's call
+overhead costs more than the arithmetic.
+
+The equations are in the docstrings of those functions; the flexure's is the closed form of
+the critically damped second-order Gauss-Markov process, which test_error_model.py checks
+against Van Loan's matrix exponential.  Compiled at import for fixed signatures and cached on
+disk (``cache=True``) like :mod:`transfer_alignment.nav.strapdown` (numba keys a cached kernel
+on its own source file only: after editing ``nav/earth.py``, whose ``radii`` they compile in,
+delete the ``*.nbi`` / ``*.nbc`` files of ``model/__pycache__``).
+"""
+from __future__ import annotations
+
+import math
+
+import numba
+import numpy as np
+from numba import types as nt
+
+from transfer_alignment.nav import earth
+
+_jit = numba.njit(cache=True)
+_radii = _jit(earth.radii)
+_M = nt.float64[:, ::1]
+_V = nt.float64[::1]
+_F8 = nt.float64
+_OM = earth.OMEGA_IE
+_E2 = earth.E2
+
+
+def floats3(v) -> tuple[float, float, float]:
+    """The three components of a 3-vector ``v`` as floats (the kernels' scalar arguments)."""
+    return float(v[0]), float(v[1]), float(v[2])
+
+
+@numba.njit(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M), cache=True)
+def paper_system_matrix(lat, h, ve, vn, vu, fe, fn, fu, C):
+    """F (12x12) of ``error_model.system_matrix`` (velocity ENU m/s, specific force ENU
+    m/s^2, ``C`` RFU body -> ENU)."""
+    sl, cl = math.sin(lat), math.cos(lat)
+    tl, secl = sl / cl, 1.0 / cl
+    r_m, r_n = _radii(lat)
+    rmh, rnh = r_m + h, r_n + h
+    k = _E2 * sl * cl / (1.0 - _E2 * sl * sl)
+    rho_m = 3.0 * k * r_m / rmh
+    rho_n = k * r_n / rnh
+    om = _OM
+    w_e = -vn / rmh
+    w_n = om * cl + ve / rnh
+    w_u = om * sl + ve * tl / rnh
+    den_e = vn * rho_m / rmh
+    den_n = -ve * rho_n / rnh
+    den_u = ve * (secl * secl - tl * rho_n) / rnh
+    dcor_n = -2.0 * om * sl + den_n
+    dcor_u = 2.0 * om * cl + den_u
+    F = np.zeros((12, 12))
+    F[0, 0] = -vn * rho_m / rmh
+    F[0, 3] = 1.0 / rmh
+    F[1, 0] = ve * secl * (tl - rho_n) / rnh
+    F[1, 2] = secl / rnh
+    F[2, 0] = vn * dcor_u - vu * dcor_n
+    F[2, 2] = vn * tl / rnh - vu / rnh
+    F[2, 3] = 2.0 * om * sl + ve * tl / rnh
+    F[2, 5] = -fu
+    F[2, 6] = fn
+    F[3, 0] = -ve * dcor_u + vu * den_e
+    F[3, 2] = -2.0 * w_u
+    F[3, 3] = -vu / rmh
+    F[3, 4] = fu
+    F[3, 6] = -fe
+    for i in range(2):
+        for j in range(2):
+            F[2 + i, 7 + j] = C[i, j]
+    F[4, 0] = den_e
+    F[4, 3] = -1.0 / rmh
+    F[4, 5] = w_u
+    F[4, 6] = -w_n
+    F[5, 0] = -om * sl + den_n
+    F[5, 2] = 1.0 / rnh
+    F[5, 4] = -w_u
+    F[5, 6] = w_e
+    F[6, 0] = om * cl + den_u
+    F[6, 2] = tl / rnh
+    F[6, 4] = w_n
+    F[6, 5] = -w_e
+    for i in range(3):
+        for j in range(3):
+            F[4 + i, 9 + j] = -C[i, j]
+    return F
+
+
+@_jit
+def _put_skew(F, r, c, x, y, z, sign):
+    """F[r:r+3, c:c+3] += sign [(x, y, z) x]."""
+    F[r, c + 1] += -sign * z
+    F[r, c + 2] += sign * y
+    F[r + 1, c] += sign * z
+    F[r + 1, c + 2] += -sign * x
+    F[r + 2, c] += -sign * y
+    F[r + 2, c + 1] += sign * x
+
+
+@numba.njit(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M), cache=True)
+def full_system_matrix(lat, h, ve, vn, vu, fe, fn, fu, C):
+    """F (12x12) of ``full_model.system_matrix`` (arguments as :func:`paper_system_matrix`):
+    attitude rows 0-2, velocity 3-5, gyro drift 6-8, accelerometer bias 9-11."""
+    r_m, r_n = _radii(lat)
+    rmh, rnh = r_m + h, r_n + h
+    ie_n, ie_u = _OM * math.cos(lat), _OM * math.sin(lat)
+    en_e, en_n, en_u = -vn / rmh, ve / rnh, ve * math.tan(lat) / rnh
+    a01, a10, a20 = -1.0 / rmh, 1.0 / rnh, math.tan(lat) / rnh
+    F = np.zeros((12, 12))
+    _put_skew(F, 0, 0, 0.0 + en_e, ie_n + en_n, ie_u + en_u, -1.0)
+    F[0, 4] = a01
+    F[1, 3] = a10
+    F[2, 3] = a20
+    _put_skew(F, 3, 0, fe, fn, fu, 1.0)
+    # -[(2 w_ie + w_en) x] + [v x] A, A with entries (0, 1), (1, 0), (2, 0)
+    _put_skew(F, 3, 3, 2.0 * 0.0 + en_e, 2.0 * ie_n + en_n, 2.0 * ie_u + en_u, -1.0)
+    F[3, 3] += -vu * a10 + vn * a20
+    F[4, 3] += -ve * a20
+    F[5, 3] += ve * a10
+    F[4, 4] += vu * a01
+    F[5, 4] += -vn * a01
+    for i in range(3):
+        for j in range(3):
+            F[i, 6 + j] = -C[i, j]
+            F[3 + i, 9 + j] = C[i, j]
+    return F
+
+
+@numba.njit(nt.Tuple((_M, _M))(_M, _M, _M, _F8), cache=True)
+def taylor(F, G, Qc, T):
+    """``error_model.discretise(F, G, Qc, T, "taylor")``: Phi = I + F T + (F T)^2 / 2,
+    Qd = (Phi G Qc G^T Phi^T + G Qc G^T) T / 2, symmetric."""
+    n, k = G.shape
+    GQ = np.zeros((n, k))
+    for i in range(n):
+        for a in range(k):
+            g = G[i, a]
+            if g != 0.0:
+                for b in range(k):
+                    GQ[i, b] += g * Qc[a, b]
+    GQG = np.empty((n, n))
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for b in range(k):
+                s += GQ[i, b] * G[j, b]
+            GQG[i, j] = s
+            GQG[j, i] = s
+    FT = F * T
+    Phi = np.zeros((n, n))
+    for i in range(n):
+        for m in range(n):
+            a = FT[i, m]
+            if a != 0.0:
+                for j in range(n):
+                    Phi[i, j] += a * FT[m, j]
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = (1.0 if i == j else 0.0) + FT[i, j] + 0.5 * Phi[i, j]
+    A = np.zeros((n, n))             # Phi GQG
+    for i in range(n):
+        for m in range(n):
+            a = Phi[i, m]
+            if a != 0.0:
+                for j in range(n):
+                    A[i, j] += a * GQG[m, j]
+    Qd = np.empty((n, n))
+    h = 0.5 * T
+    for i in range(n):
+        for j in range(i + 1):
+            s = 0.0
+            for m in range(n):
+                s += A[i, m] * Phi[j, m]
+            v = h * (s + GQG[i, j])
+            Qd[i, j] = v
+            Qd[j, i] = v
+    return Phi, Qd
+
+
+@_jit
+def _lower_gamma(n, x):
+    """Regularised lower incomplete gamma P(n, x) = 1 - e^-x sum_{k<n} x^k / k! for a
+    positive integer n, without cancellation for small x."""
+    if x < 2.0:
+        term = math.exp(-x)
+        for k in range(1, n + 1):
+            term *= x / k
+        s, k = 0.0, n
+        while term > 1e-17 * s:
+            s += term
+            k += 1
+            term *= x / k
+        return s
+    term, s = 1.0, 1.0
+    for k in range(1, n):
+        term *= x / k
+        s += term
+    return 1.0 - math.exp(-x) * s
+
+
+@numba.njit(nt.Tuple((_M, _M))(_V, _V, _F8), cache=True)
+def flexure(beta, psd, T):
+    """Phi, Qd (6x6: three angles, then three rates) over T (s) of the per-axis flexure
+    ``theta'' + 2 beta theta' + beta^2 theta = w``, E[w w] = ``psd`` delta: with
+    a = 2 beta and I_k = int_0^T s^k e^(-a s) ds = k! P(k + 1, a T) / a^(k + 1),
+    Phi = e^(-beta T) [[1 + beta T, T], [-beta^2 T, 1 - beta T]] and
+    Qd = psd [[I_2, I_1 - beta I_2], [., I_0 - 2 beta I_1 + beta^2 I_2]]."""
+    Phi = np.zeros((6, 6))
+    Qd = np.zeros((6, 6))
+    for i in range(3):
+        b, q = beta[i], psd[i]
+        e = math.exp(-b * T)
+        Phi[i, i] = e * (1.0 + b * T)
+        Phi[i, 3 + i] = e * T
+        Phi[3 + i, i] = -e * b * b * T
+        Phi[3 + i, 3 + i] = e * (1.0 - b * T)
+        a = 2.0 * b
+        x = a * T
+        i0 = _lower_gamma(1, x) / a
+        i1 = _lower_gamma(2, x) / (a * a)
+        i2 = 2.0 * _lower_gamma(3, x) / (a * a * a)
+        Qd[i, i] = q * i2
+        Qd[i, 3 + i] = Qd[3 + i, i] = q * (i1 - b * i2)
+        Qd[3 + i, 3 + i] = q * (i0 - 2.0 * b * i1 + b * b * i2)
+    return Phi, Qd
