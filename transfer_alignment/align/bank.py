@@ -100,6 +100,10 @@ class ModelBank:
         self._rows = _common_rows([lp.layout for lp in self.loops])
         self._best = 0
         self._cache: tuple[AlignmentOutput, np.ndarray] | None = None
+        #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
+        #: reused while they are the same objects (free-inertial: :meth:`~.loop.
+        #: ErrorStateLoop.estimates`).
+        self._fixed: tuple | None = None
 
     # ---------------------------------------------------------------- the best candidate's
     @property
@@ -223,26 +227,40 @@ class ModelBank:
         if self._cache is not None:
             return self._cache
         w, t = self.weights, self.best.t_prev
-        outs = [lp.output(t, AlignmentState.ALIGNING, "", {}, _NO_VERDICT, lp.std_si())
-                for lp in self.loops]
+        sds = [lp.std_si() for lp in self.loops]
+        ests = [lp.estimates(sd) for lp, sd in zip(self.loops, sds)]
+        key = (w, *ests)
+        if self._fixed is None or not all(a is b for a, b in zip(self._fixed[0], key)):
+            self._fixed = key, self._blend(ests)
+        fields, sd_blocks = self._fixed[1]
+        sd = sds[self._best].copy()
+        L = self.layout
+        for block, value in zip((L.attitude, L.gyro_drift, L.accel_bias), sd_blocks):
+            sd[block] = value
+        out = self.best.output_with(t, AlignmentState.ALIGNING, "", {}, _NO_VERDICT, fields)
+        self._cache = dataclasses.replace(out, model_weights=self.model_weights), sd
+        return self._cache
+
+    def _blend(self, ests: list[dict]) -> tuple[dict, tuple]:
+        """The blended estimate fields of the candidates' :meth:`~.loop.ErrorStateLoop.
+        estimates` ``ests`` (the best candidate's extra states where not every candidate has
+        them) and the SI std blocks (attitude, gyro drift, accelerometer bias) in the best
+        candidate's layout."""
+        w = self.weights
         fields = {}
         for value, std in (("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
                            ("accel_bias_flu", "accel_bias_std_flu")):
-            fields[value], fields[std] = blend(w, [getattr(o, value) for o in outs],
-                                               [getattr(o, std) for o in outs])
-        best = outs[self._best]
-        extra = dict(best.extra)
-        for key in set.intersection(*(set(o.extra) for o in outs)):
-            extra[key] = blend(w, [o.extra[key][0] for o in outs], [o.extra[key][1] for o in outs])
-        out = dataclasses.replace(best, extra=extra, model_weights=self.model_weights, **fields)
+            fields[value], fields[std] = blend(w, [e[value] for e in ests],
+                                               [e[std] for e in ests])
+        extra = dict(ests[self._best]["extra"])
+        for key in set.intersection(*(set(e["extra"]) for e in ests)):
+            extra[key] = blend(w, [e["extra"][key][0] for e in ests],
+                               [e["extra"][key][1] for e in ests])
+        fields["extra"] = extra
         L = self.layout
-        sd = self.best.std_si().copy()
-        sd[L.attitude] = fields["phi_std"]
-        sd[L.gyro_drift] = np.abs(att.flu_to_rfu(fields["gyro_bias_std_flu"]))
         acc = np.abs(att.flu_to_rfu(fields["accel_bias_std_flu"]))
-        sd[L.accel_bias] = acc[:L.accel_bias.stop - L.accel_bias.start]
-        self._cache = out, sd
-        return self._cache
+        return fields, (fields["phi_std"], np.abs(att.flu_to_rfu(fields["gyro_bias_std_flu"])),
+                        acc[:L.accel_bias.stop - L.accel_bias.start])
 
     def std_si(self) -> np.ndarray:
         """Standard deviations (SI) in the best candidate's layout, the attitude, gyro drift

@@ -235,6 +235,8 @@ class ErrorStateLoop:
         self._master_att_var = np.zeros(3)
         self.noise_sources = {"process_noise_source": "parameters",
                               "measurement_noise_source": "parameters"}
+        #: (sd, estimates) of :meth:`estimates` while free-inertial.
+        self._frozen_estimates: tuple[np.ndarray, dict] | None = None
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
@@ -520,33 +522,55 @@ class ErrorStateLoop:
                verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
         """The output at slave stamp ``t`` (the latest epoch's): the slave navigation
         (corrected by the states with ``open_loop``), the estimates in FLU and their stds
-        ``sd`` (:meth:`std_si`), with the caller's state, reason, diagnostics and verdict."""
+        ``sd`` (:meth:`std_si`; :meth:`estimates`), with the caller's state, reason,
+        diagnostics and verdict."""
+        return self.output_with(t, state, reason, diagnostics, verdict, self.estimates(sd))
+
+    def output_with(self, t: float, state: AlignmentState, reason: str, diagnostics: dict,
+                    verdict: Verdict, estimates: dict) -> AlignmentOutput:
+        """:meth:`output` with the estimate fields ``estimates`` (those of :meth:`estimates`,
+        or a bank's blend of them)."""
         sins, L = self.sins, self.layout
-        free = self.free_inertial
-        x = self.x_si() if not free else np.zeros(L.n)
-        open_loop = self.params["correction"] == "open_loop"
         C_s, v_s = sins.C_b_n, sins.v_enu
         lat, lon = sins.lat, sins.lon
-        if open_loop:
+        if self.params["correction"] == "open_loop":
             # The strapdown solution corrected by the current states (identity after feedback).
             xs = self.x_si()
             v_s = np.array(v_s, dtype=float) - L.vec3(xs, "velocity")
             C_s = att.correct_dcm(C_s, xs[L.attitude])
-            if not free and L.position is not None:
-                lat, lon = lat - x[L.position.start], lon - x[L.position.start + 1]
+            if not self.free_inertial and L.position is not None:
+                lat, lon = lat - xs[L.position.start], lon - xs[L.position.start + 1]
+        nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
+                          sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
+        return AlignmentOutput(t=t, state=state, xi=self.xi, innovation=self.innovation,
+                               nav=nav, reason=reason, diagnostics=diagnostics,
+                               quality=verdict.quality, advice=verdict.advice,
+                               **estimates)
+
+    def estimates(self, sd: np.ndarray) -> dict:
+        """The estimate fields of :class:`AlignmentOutput` (``phi_enu``, the biases, their
+        stds from ``sd`` (:meth:`std_si`) and ``extra``): the total misalignment and biases
+        (what was fed back plus the states; the states are zero while free-inertial).  While
+        free-inertial nothing they depend on moves but ``sd``: computed once for each ``sd``.
+        Do not modify the arrays."""
+        if self.free_inertial:
+            cached = self._frozen_estimates
+            if cached is not None and np.array_equal(cached[0], sd):
+                return cached[1]
+        L = self.layout
+        x = self.x_si() if not self.free_inertial else np.zeros(L.n)
         phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
         gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[L.gyro_drift]
         accel_rfu = np.asarray(self._accel_comp_rfu) + L.vec3(x, "accel_bias")
-        nav = NavSolution(t, att.quat_from_dcm(att.dcm_flu_from_rfu(C_s)), v_s, lat, lon,
-                          sins.h, att.rfu_to_flu(np.asarray(self._last_gyro_rfu)))
-        return AlignmentOutput(
-            t=t, state=state, phi_enu=phi,
-            gyro_bias_flu=att.rfu_to_flu(gyro_rfu), accel_bias_flu=att.rfu_to_flu(accel_rfu),
-            phi_std=sd[L.attitude], gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
+        out = dict(
+            phi_enu=phi, gyro_bias_flu=att.rfu_to_flu(gyro_rfu),
+            accel_bias_flu=att.rfu_to_flu(accel_rfu), phi_std=sd[L.attitude],
+            gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
             accel_bias_std_flu=np.abs(att.rfu_to_flu(L.vec3(sd, "accel_bias"))),
-            xi=self.xi, innovation=self.innovation, nav=nav, reason=reason,
-            diagnostics=diagnostics, extra=self._extra(x, sd),
-            quality=verdict.quality, advice=verdict.advice)
+            extra=self._extra(x, sd))
+        if self.free_inertial:
+            self._frozen_estimates = (sd.copy(), out)
+        return out
 
     def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
         """The extra states' estimates (SI, FLU) with their stds (align/aligner.py)."""
