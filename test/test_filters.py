@@ -481,3 +481,27 @@ def test_filters_on_the_kernels_follow_the_numpy_reference_over_a_run(name, para
         assert d.counts == r.counts and d.fallback == r.fallback
         assert d.xi == pytest.approx(r.xi, rel=1e-9)
         assert d.normalised_innovation_sq == pytest.approx(r.normalised_innovation_sq, rel=1e-9)
+
+
+def test_covariance_health_test_reads_finiteness_sign_and_symmetry():
+    """align/health.covariance_fault on the compiled summary: the same verdicts as numpy's."""
+    from transfer_alignment.align.health import covariance_fault
+
+    rng = np.random.default_rng(9)
+    x, P = rng.normal(size=15), random_spd(rng, 15)
+    assert covariance_fault(x, P, 1e-6) is None
+    bad_x = x.copy()
+    bad_x[3] = np.inf
+    assert covariance_fault(bad_x, P, 1e-6)[0] == "filter_failures_non_finite"
+    bad = P.copy()
+    bad[2, 7] = np.nan
+    assert covariance_fault(x, bad, 1e-6)[0] == "filter_failures_non_finite"
+    bad = P.copy()
+    bad[4, 4], bad[9, 9] = -1e-3, -2e-3
+    key, reason = covariance_fault(x, bad, 1e-6)
+    assert key == "filter_failures_not_positive" and "state 9" in reason
+    bad = P.copy()
+    bad[1, 5] += 3e-6 * np.diag(P).max()
+    assert covariance_fault(x, bad, 1e-6)[0] == "filter_failures_asymmetric"
+    assert covariance_fault(x, bad, 1e-5) is None
+    assert covariance_fault(x[:, None][:, 0], np.asfortranarray(P), 1e-6) is None

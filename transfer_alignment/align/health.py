@@ -9,6 +9,9 @@ from collections import deque
 
 import numpy as np
 
+from transfer_alignment.filters import kernels
+from transfer_alignment.filters.base import contiguous
+
 from .units import HALF_G
 
 Failure = tuple[str, str]
@@ -17,13 +20,13 @@ Failure = tuple[str, str]
 def covariance_fault(x: np.ndarray, P: np.ndarray, max_asymmetry: float) -> Failure | None:
     """x or P not finite, P with a negative variance or not symmetric within
     ``max_asymmetry`` (of its largest variance); None when healthy."""
-    if not (np.isfinite(x).all() and np.isfinite(P).all()):
+    finite, d_min, i_min, asym, d_max = kernels.covariance_summary(contiguous(x), contiguous(P))
+    if not finite:
         return "filter_failures_non_finite", "filter state or P not finite"
-    d = np.diag(P)
-    if d.min() < 0.0:
+    if d_min < 0.0:
         return ("filter_failures_not_positive",
-                f"P has a negative variance ({d.min():.3g}, state {int(d.argmin())})")
-    asym = float(np.abs(P - P.T).max()) / max(float(d.max()), 1e-300)
+                f"P has a negative variance ({d_min:.3g}, state {i_min})")
+    asym /= max(d_max, 1e-300)
     if asym > max_asymmetry:
         return ("filter_failures_asymmetric", f"P not symmetric (|P - P^T| {asym:.3g} of "
                 "the largest variance, beyond max_covariance_asymmetry)")

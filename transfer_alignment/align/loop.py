@@ -247,7 +247,10 @@ class ErrorStateLoop:
         self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
         self._slave_means = IntervalMeans(p["slave_imu_sampling"])
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
-        self._S = aug.scale(L, state_scale(lat, h))
+        self._S = S = aug.scale(L, state_scale(lat, h))
+        #: Phi and Qd from SI to filter units: Phi_ij S_i / S_j, Qd_ij S_i S_j.
+        self._S_phi, self._S_qd = S[:, None] / S[None, :], S[:, None] * S[None, :]
+        self._fed_back = L.fed_back
         sigma, beta = flexure_rfu(p)
         std = aug.initial_std(L, initial_std_si(p, lat), p["init_mounting_std_deg"] * DEG,
                               sigma, beta, p["init_delay_std_ms"] * 1e-3,
@@ -325,8 +328,7 @@ class ErrorStateLoop:
             G, Qc = aug.noise(L, aug.core_noise_input(L, C), Qc, sigma, beta,
                               p["delay_random_walk_ms_rt_s"] * 1e-3)
             Phi, Qd = aug.discretise(L, F, G, Qc, T)
-            S = self._S
-            self.filter.predict(Phi * (S[:, None] / S[None, :]), Qd * (S[:, None] * S[None, :]))
+            self.filter.predict(Phi * self._S_phi, Qd * self._S_qd)
             failure = self._health()
             coasted = failure is None and m is None
             rates = None
@@ -439,7 +441,7 @@ class ErrorStateLoop:
             self.delay_s += float(x[L.delay.start])
         if L.lever_arm is not None:
             self._lever_arm_m = self._lever_arm_m + att.rfu_to_flu(x[L.lever_arm])
-        self.filter.x = np.where(L.fed_back, 0.0, self.filter.x)
+        self.filter.x = np.where(self._fed_back, 0.0, self.filter.x)
 
     def end_alignment(self) -> None:
         """Stop the filter: the open-loop estimates applied once, the vertical channel held at

@@ -224,3 +224,24 @@ def lambda_max(Y, lw):
         for j in range(n):
             A[i, j] = Y[i, j] * lw[i] * lw[j]
     return np.linalg.eigvalsh(A)[-1]
+
+
+@numba.njit(nt.Tuple((nt.boolean, _F8, nt.intp, _F8, _F8))(_V, _M), cache=True)
+def covariance_summary(x, P):
+    """(all of x and P finite, the smallest variance and its index, max |P - P^T|, the
+    largest variance): what the health test of a filter state reads (align/health.py)."""
+    n = x.shape[0]
+    finite = True
+    for i in range(n):
+        finite &= math.isfinite(x[i])
+        for j in range(n):
+            finite &= math.isfinite(P[i, j])
+    dmin, imin, dmax, asym = P[0, 0], 0, P[0, 0], 0.0
+    for i in range(n):
+        d = P[i, i]
+        if d < dmin:
+            dmin, imin = d, i
+        dmax = max(dmax, d)
+        for j in range(i):
+            asym = max(asym, abs(P[i, j] - P[j, i]))
+    return finite, dmin, imin, asym, dmax
