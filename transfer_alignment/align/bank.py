@@ -246,16 +246,24 @@ class ModelBank:
         estimates` ``ests`` (the best candidate's extra states where not every candidate has
         them) and the SI std blocks (attitude, gyro drift, accelerometer bias) in the best
         candidate's layout."""
-        w = self.weights
+        pairs = [("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
+                 ("accel_bias_flu", "accel_bias_std_flu")]
+        common = sorted(set.intersection(*(set(e["extra"]) for e in ests)))
+        # (mean, std) of every blended quantity of each candidate, blended in one call laid
+        # end to end (element by element the same arithmetic as one call each).
+        per = [[(e[v], e[s]) for v, s in pairs] + [e["extra"][k] for k in common] for e in ests]
+        x, sd = blend(self.weights, [np.concatenate([np.ravel(m) for m, _ in c]) for c in per],
+                      [np.concatenate([np.ravel(s) for _, s in c]) for c in per])
+        blended, i = [], 0
+        for shape in (np.shape(m) for m, _ in per[0]):
+            k = int(np.prod(shape))
+            blended.append((x[i:i + k].reshape(shape)[()], sd[i:i + k].reshape(shape)[()]))
+            i += k
         fields = {}
-        for value, std in (("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
-                           ("accel_bias_flu", "accel_bias_std_flu")):
-            fields[value], fields[std] = blend(w, [e[value] for e in ests],
-                                               [e[std] for e in ests])
+        for (v, s), (mean, std) in zip(pairs, blended):
+            fields[v], fields[s] = mean, std
         extra = dict(ests[self._best]["extra"])
-        for key in set.intersection(*(set(e["extra"]) for e in ests)):
-            extra[key] = blend(w, [e["extra"][key][0] for e in ests],
-                               [e["extra"][key][1] for e in ests])
+        extra.update(zip(common, blended[len(pairs):]))
         fields["extra"] = extra
         L = self.layout
         acc = np.abs(att.flu_to_rfu(fields["accel_bias_std_flu"]))

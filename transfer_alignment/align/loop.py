@@ -252,6 +252,8 @@ class ErrorStateLoop:
         self._S_phi, self._S_qd = S[:, None] / S[None, :], S[:, None] * S[None, :]
         self._fed_back = L.fed_back
         sigma, beta = flexure_rfu(p)
+        #: (params, flexure_rfu(params)) of the latest epoch.
+        self._flexure = p, (sigma, beta)
         std = aug.initial_std(L, initial_std_si(p, lat), p["init_mounting_std_deg"] * DEG,
                               sigma, beta, p["init_delay_std_ms"] * 1e-3,
                               p["init_lever_arm_std_m"])
@@ -320,7 +322,9 @@ class ErrorStateLoop:
             f_enu = C @ accel_rfu
             L = self.layout
             p = self.params
-            sigma, beta = flexure_rfu(p)
+            if self._flexure[0] is not p:
+                self._flexure = p, flexure_rfu(p)
+            sigma, beta = self._flexure[1]
             F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
                                                             f_enu, C), beta)
             Qc, self.noise_sources["process_noise_source"] = process_noise(
