@@ -447,6 +447,14 @@ def test_kernels_agree_with_the_numpy_reference_to_rounding(n, m):
                 assert ok == (Pr is not None)
                 assert _close(Pk, Pr if ok else Yr, 1e-11) and np.array_equal(Pk, Pk.T)
         assert lam > 0.0
+    # A double and a nearly double largest eigenvalue (Newton's slowest case), and L = 0.
+    q = np.linalg.qr(rng.normal(size=(n, n)))[0]
+    for top in (5.0, 5.0 * (1.0 + 1e-9)):
+        ev = np.r_[rng.uniform(0.0, 1.0, n - 2), 5.0, top]
+        Y = q @ np.diag(ev) @ q.T
+        assert kernels.lambda_max(Y, np.ones(n)) == pytest.approx(
+            ref.lambda_max(Y, np.ones(n)), rel=1e-12)
+    assert kernels.lambda_max(Y, np.zeros(n)) == 0.0
     # S not positive definite: the kernel says so.
     x, P, H, R, _, _, z = random_problem(rng, n, m)
     assert not kernels.kalman(x, P, z - H @ x, H, -(H @ P @ H.T) - R)[0]

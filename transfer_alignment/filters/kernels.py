@@ -215,15 +215,82 @@ def hinf_posterior(Y, xi, lw):
     return True, out
 
 
+@_jit
+def _tridiagonal(A, d, e) -> None:
+    """Householder reduction of the symmetric ``A`` (overwritten) to the tridiagonal matrix of
+    the same eigenvalues: diagonal ``d`` (n,), off-diagonal ``e`` (its first n - 1)."""
+    n = A.shape[0]
+    v, w = np.empty(n), np.empty(n)
+    for k in range(n - 2):
+        m = n - k - 1
+        s = 0.0
+        for i in range(m):
+            s += A[k + 1 + i, k] * A[k + 1 + i, k]
+        alpha = -math.sqrt(s) if A[k + 1, k] > 0.0 else math.sqrt(s)
+        d[k], e[k] = A[k, k], alpha
+        for i in range(m):
+            v[i] = A[k + 1 + i, k]
+        v[0] -= alpha                          # H = I - beta v v^T maps the column to alpha e1
+        vv = 0.0
+        for i in range(m):
+            vv += v[i] * v[i]
+        if vv == 0.0:
+            continue
+        beta = 2.0 / vv
+        c = 0.0
+        for i in range(m):                     # w = beta A v - (beta / 2) (v^T beta A v) v
+            t = 0.0
+            for j in range(m):
+                t += A[k + 1 + i, k + 1 + j] * v[j]
+            w[i] = beta * t
+            c += v[i] * w[i]
+        c *= 0.5 * beta
+        for i in range(m):
+            w[i] -= c * v[i]
+        for i in range(m):                     # H A H = A - v w^T - w v^T
+            for j in range(m):
+                A[k + 1 + i, k + 1 + j] -= v[i] * w[j] + w[i] * v[j]
+    if n > 1:
+        d[n - 2], e[n - 2] = A[n - 2, n - 2], A[n - 1, n - 2]
+    d[n - 1] = A[n - 1, n - 1]
+
+
 @numba.njit(_F8(_M, _V), cache=True)
 def lambda_max(Y, lw):
-    """Largest eigenvalue of L Y L^T, L = diag(``lw``) (Eq. 51)."""
+    """Largest eigenvalue of L Y L^T, L = diag(``lw``) (Eq. 51): the Householder tridiagonal
+    form T, then Newton's method on det(T - x I) from the Gershgorin upper bound, which for a
+    polynomial with real roots descends monotonically onto the largest; the pivots q_i of
+    T - x I give det'/det = sum q_i' / q_i.  Stops when a step no longer descends."""
     n = Y.shape[0]
     A = np.empty((n, n))
     for i in range(n):
         for j in range(n):
             A[i, j] = Y[i, j] * lw[i] * lw[j]
-    return np.linalg.eigvalsh(A)[-1]
+    d, e = np.empty(n), np.zeros(n)
+    _tridiagonal(A, d, e)
+    x = -math.inf
+    for i in range(n):
+        x = max(x, d[i] + abs(e[i]) + (abs(e[i - 1]) if i > 0 else 0.0))
+    for _ in range(200):
+        q, dq, g = d[0] - x, -1.0, 0.0
+        if q == 0.0:
+            break                              # x is an eigenvalue
+        g = dq / q
+        for i in range(1, n):
+            e2 = e[i - 1] * e[i - 1]
+            r = 1.0 / q
+            dq = -1.0 + e2 * dq * r * r
+            q = d[i] - x - e2 * r
+            if q == 0.0:
+                break
+            g += dq / q
+        if q == 0.0 or not g > 0.0:
+            break
+        step = 1.0 / g
+        if not (step > 0.0 and x - step < x):
+            break
+        x -= step
+    return x
 
 
 @numba.njit(nt.Tuple((nt.boolean, _F8, nt.intp, _F8, _F8))(_V, _M), cache=True)
