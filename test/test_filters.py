@@ -513,3 +513,56 @@ def test_covariance_health_test_reads_finiteness_sign_and_symmetry():
     assert covariance_fault(x, bad, 1e-6)[0] == "filter_failures_asymmetric"
     assert covariance_fault(x, bad, 1e-5) is None
     assert covariance_fault(x[:, None][:, 0], np.asfortranarray(P), 1e-6) is None
+
+
+def test_kernels_agree_with_the_reference_on_a_simulated_flights_epochs(monkeypatch):
+    """Every predict and update of the default bank (full15 and full21, the adaptive filter)
+    over the first 20 s of the short flight, redone by the numpy reference from the same
+    inputs: the same to rounding, step by step."""
+    import reference_filters as ref
+
+    from transfer_alignment.align import params as P
+    from transfer_alignment.align.aligner import Aligner
+    from transfer_alignment.eval.run import flight_events, installation_params
+    from transfer_alignment.filters import base, kernels
+    from transfer_alignment.sim import simulate
+
+    steps = []
+    predict, update = base.Filter.predict, AdaptiveHInfFilter.update
+
+    def recorded_predict(f, Phi, Qd):
+        x, P_ = f.x.copy(), f.P.copy()
+        predict(f, Phi, Qd)
+        steps.append(("predict", (x, P_, Phi.copy(), Qd.copy()), (f.x, f.P)))
+
+    def recorded_update(f, z, H, R):
+        x, P_ = f.x.copy(), f.P.copy()
+        d = update(f, z, H, R)
+        steps.append(("update", (x, P_, z.copy(), H.copy(), R.copy(), f.l_weights), d))
+        return d
+
+    monkeypatch.setattr(base.Filter, "predict", recorded_predict)
+    monkeypatch.setattr(AdaptiveHInfFilter, "update", recorded_update)
+    flight = simulate("short")
+    params = P.validate({**P.defaults(), **installation_params(flight.truth)})
+    assert params["model"] == "auto" and params["filter"] == "achinf"
+    Aligner(params).run([e for e in flight_events(flight) if e[1].t < 20.0])
+    kinds = [k for k, _, _ in steps]
+    assert kinds.count("update") >= 300 and kinds.count("predict") >= 300
+    for kind, args, result in steps:
+        if kind == "predict":
+            x_ref, P_ref = ref.predict(*args)
+            assert _close(result[0], x_ref) and _close(result[1], P_ref)
+            continue
+        x, P_, z, H, R, lw = args
+        nu = z - H @ x
+        x_k, Y_k, nis_k = ref.kalman(x, P_, nu, H, R)
+        ok, x_c, Y_c, nis_c = kernels.kalman(x, P_, nu, H, R)
+        assert ok and _close(x_c, x_k, 1e-11) and _close(Y_c, Y_k, 1e-11)
+        assert nis_c == pytest.approx(nis_k, rel=1e-11)
+        assert result.normalised_innovation_sq == pytest.approx(nis_k, rel=1e-11)
+        w = np.ones(len(x)) if lw is None else lw
+        assert kernels.lambda_max(Y_k, w) == pytest.approx(ref.lambda_max(Y_k, w), rel=1e-12)
+        if not result.positivity_failed:
+            ok, P_c = kernels.hinf_posterior(Y_k, result.xi, w)
+            assert ok and _close(P_c, ref.hinf_posterior(Y_k, result.xi, w), 1e-11)
