@@ -1,7 +1,7 @@
 """The filters' matrix steps as they were in numpy (LAPACK Cholesky, triangular inverse and
-symmetric eigenvalues, BLAS products): the reference that test_filters.py and
-bench/bench_filters.py compare the compiled kernels of ``transfer_alignment.filters.kernels``
-against (same equations, other order of the sums, so the two agree to rounding).
+symmetric eigenvalues, BLAS products): the reference that test_filters.py compares the
+compiled kernels of ``transfer_alignment.filters.kernels`` against (same equations, other order
+of the sums, so the two agree to rounding).
 
 :func:`use_reference` swaps them into the filter modules, so that a whole filter (or an
 aligner) runs on the reference."""

@@ -528,14 +528,12 @@ class ErrorStateLoop:
                verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
         """The output at slave stamp ``t`` (the latest epoch's): the slave navigation
         (corrected by the states with ``open_loop``), the estimates in FLU and their stds
-        ``sd`` (:meth:`std_si`; :meth:`estimates`), with the caller's state, reason,
-        diagnostics and verdict."""
+        ``sd`` (:meth:`std_si`), with the caller's state, reason, diagnostics and verdict."""
         return self.output_with(t, state, reason, diagnostics, verdict, self.estimates(sd))
 
     def output_with(self, t: float, state: AlignmentState, reason: str, diagnostics: dict,
                     verdict: Verdict, estimates: dict) -> AlignmentOutput:
-        """:meth:`output` with the estimate fields ``estimates`` (those of :meth:`estimates`,
-        or a bank's blend of them)."""
+        """:meth:`output` with the fields ``estimates`` (:meth:`estimates`, or a blend)."""
         sins, L = self.sins, self.layout
         C_s, v_s = sins.C_b_n, sins.v_enu
         lat, lon = sins.lat, sins.lon
@@ -554,15 +552,12 @@ class ErrorStateLoop:
                                **estimates)
 
     def estimates(self, sd: np.ndarray) -> dict:
-        """The estimate fields of :class:`AlignmentOutput` (``phi_enu``, the biases, their
-        stds from ``sd`` (:meth:`std_si`) and ``extra``): the total misalignment and biases
-        (what was fed back plus the states; the states are zero while free-inertial).  While
-        free-inertial nothing they depend on moves but ``sd``: computed once for each ``sd``.
-        Do not modify the arrays."""
-        if self.free_inertial:
-            cached = self._frozen_estimates
-            if cached is not None and np.array_equal(cached[0], sd):
-                return cached[1]
+        """The estimate fields of :class:`AlignmentOutput`: total misalignment and biases (fed
+        back plus the states, zero while free-inertial, when only ``sd`` can change them: then
+        computed once per ``sd``), their stds from ``sd`` (:meth:`std_si`), ``extra``."""
+        cached = self._frozen_estimates if self.free_inertial else None
+        if cached is not None and np.array_equal(cached[0], sd):
+            return cached[1]
         L = self.layout
         x = self.x_si() if not self.free_inertial else np.zeros(L.n)
         phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)

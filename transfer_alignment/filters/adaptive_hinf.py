@@ -61,8 +61,9 @@ import math
 
 import numpy as np
 
-from .base import Filter, StepDiagnostics, cholesky_lower, require_positive, tri_inv_lower
 from . import kernels
+from .base import (Filter, StepDiagnostics, cholesky_lower, contiguous, require_positive,
+                   tri_inv_lower)
 from .hinf import XI_PAPER, hinf_posterior, ones_if_none, resolve_l_weights
 from .kalman import kalman_step
 from .noise_adaptation import SageHusaR
@@ -194,7 +195,7 @@ class AdaptiveHInfFilter(Filter):
         if math.isinf(phi):
             xi = math.inf
         else:
-            lam = kernels.lambda_max(Y, ones_if_none(self.l_weights, Y.shape[0]))
+            lam = kernels.lambda_max(contiguous(Y), ones_if_none(self.l_weights, len(Y)))
             xi = (1.0 + phi) * math.sqrt(max(lam, 0.0))
         if xi < self.xi_min:
             return self.xi_min, "min"

@@ -73,7 +73,7 @@ def hinf_posterior(Y: np.ndarray, xi: float, l_weights: np.ndarray | None) -> np
     (L = I when None), or None when condition (33) fails (xi^2 I - L Y L^T not positive
     definite).  xi = inf gives Y (the Kalman limit).  Exactly symmetric if Y is
     (:func:`.kernels.hinf_posterior`)."""
-    ok, P_post = kernels.hinf_posterior(Y, xi, ones_if_none(l_weights, Y.shape[0]))
+    ok, P_post = kernels.hinf_posterior(contiguous(Y), xi, ones_if_none(l_weights, len(Y)))
     return P_post if ok else None
 
 

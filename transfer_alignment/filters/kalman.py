@@ -33,9 +33,9 @@ def kalman_step(x: np.ndarray, P: np.ndarray, z: np.ndarray, H: np.ndarray,
     Raises ``numpy.linalg.LinAlgError`` if S is not positive definite (R not positive
     definite).
     """
-    H = contiguous(H)
+    x, H = contiguous(x), contiguous(H)
     innovation = z - H @ x
-    ok, xo, Y, nis = kernels.kalman(x, P, innovation, H, contiguous(R))
+    ok, xo, Y, nis = kernels.kalman(x, contiguous(P), innovation, H, contiguous(R))
     if not ok:
         raise np.linalg.LinAlgError("H P H^T + R is not positive definite (check R)")
     return KalmanStep(xo, Y, innovation, nis)
