@@ -23,6 +23,7 @@ names the field and value.  They never raise on malformed content.
 from __future__ import annotations
 
 import math
+import struct
 from typing import Any, Callable, NamedTuple, Sequence
 
 import numpy as np
@@ -201,10 +202,55 @@ def given_covariance(values, n: int, first: int) -> np.ndarray | None:
     return 0.5 * (c + c.T)
 
 
-def imu_covariance(values, frd: bool = False) -> tuple | None:
-    """A sensor_msgs/Imu 3x3 covariance (per-sample variance) in FLU as 9 floats, row-major,
-    or None when not given; ``frd``: the message's axes are FRD."""
-    if not any(values):  # the common "unknown" (all zero) without numpy
+class _Memo:
+    """The results of a pure function of a covariance (and a few flags) by the exact bits of
+    the covariance: drivers send the same covariance in every message, so the checks and axis
+    maps of :func:`imu_covariance` and :func:`odometry_covariances` run once per distinct
+    value.  The latest tuple is also recognised by identity (the bag decoders share one tuple
+    among the messages of a chunk).  Array results are made read-only (they are shared)."""
+
+    __slots__ = ("_fn", "_table", "_last")
+    #: Distinct (covariance, flags) kept; the table is cleared when full.
+    MAX = 256
+
+    def __init__(self, fn):
+        self._fn = fn
+        self._table: dict = {}
+        self._last = (None, None, None)
+
+    def __call__(self, values, *flags):
+        last_values, last_flags, last_out = self._last
+        if values is last_values and flags == last_flags:
+            return last_out
+        try:
+            key = (_bits(values), flags)
+        except (TypeError, ValueError, struct.error):
+            return self._fn(values, *flags)          # not numbers: the function says why
+        out = self._table.get(key, _MISSING)
+        if out is _MISSING:
+            out = self._fn(values, *flags)
+            if isinstance(out, np.ndarray):
+                out.flags.writeable = False
+            if len(self._table) >= self.MAX:
+                self._table.clear()
+            self._table[key] = out
+        if isinstance(values, tuple):                 # immutable: safe to know by identity
+            self._last = values, flags, out
+        return out
+
+
+_MISSING = object()
+
+
+def _bits(values) -> bytes:
+    """The float64 bits of a sequence of numbers (a cache key that tells -0.0 from 0.0)."""
+    if isinstance(values, np.ndarray) and values.dtype == np.float64:
+        return values.tobytes()
+    return struct.pack(f"<{len(values)}d", *values)
+
+
+def _imu_covariance(values, frd: bool) -> tuple | None:
+    if not any(values):  # the common "unknown" (all zero)
         return None
     c = given_covariance(values, 3, 0)
     if c is None:
@@ -214,20 +260,46 @@ def imu_covariance(values, frd: bool = False) -> tuple | None:
     return tuple(c.ravel().tolist())
 
 
+_imu_covariance_memo = _Memo(_imu_covariance)
+
+
+def imu_covariance(values, frd: bool = False) -> tuple | None:
+    """A sensor_msgs/Imu 3x3 covariance (per-sample variance) in FLU as 9 floats, row-major,
+    or None when not given; ``frd``: the message's axes are FRD."""
+    return _imu_covariance_memo(values, bool(frd))
+
+
+def _attitude_covariance(values, ned: bool) -> np.ndarray | None:
+    att = given_covariance(values, 6, 3)
+    if att is not None and ned:
+        att = _NED_ENU @ att @ _NED_ENU.T
+    return att
+
+
+def _body_velocity_covariance(values, ned: bool) -> np.ndarray | None:
+    vel = given_covariance(values, 6, 0)
+    if vel is not None and ned:
+        vel = _FRD_FLU @ vel @ _FRD_FLU
+    return vel
+
+
+_attitude_covariance_memo = _Memo(_attitude_covariance)
+_body_velocity_covariance_memo = _Memo(_body_velocity_covariance)
+#: The body axes, as the columns of C = quat_rotate(q, e_i).
+_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
 def odometry_covariances(odom, q_flu_enu, ned: bool = False):
     """(attitude, velocity) covariances of a master nav_msgs/Odometry in ENU (3x3 each, or
     None when not given): the pose's orientation block (rotations about the world x, y, z
-    axes, rad^2; NED world axes mapped to ENU with ``ned``) and the twist's linear block
-    (body axes, (m/s)^2; FRD mapped to FLU with ``ned``) rotated by the attitude ``q_flu_enu``
-    (FLU -> ENU): C P C^T."""
-    att = given_covariance(odom.pose.covariance, 6, 3)
-    vel = given_covariance(odom.twist.covariance, 6, 0)
-    if att is not None and ned:
-        att = _NED_ENU @ att @ _NED_ENU.T
+    axes, rad^2; NED world axes mapped to ENU with ``ned``; read-only) and the twist's linear
+    block (body axes, (m/s)^2; FRD mapped to FLU with ``ned``) rotated by the attitude
+    ``q_flu_enu`` (FLU -> ENU): C P C^T."""
+    ned = bool(ned)
+    att = _attitude_covariance_memo(odom.pose.covariance, ned)
+    vel = _body_velocity_covariance_memo(odom.twist.covariance, ned)
     if vel is not None:
-        if ned:
-            vel = _FRD_FLU @ vel @ _FRD_FLU
-        C = np.array([quat_rotate(q_flu_enu, e) for e in np.eye(3)]).T
+        C = np.array([quat_rotate(q_flu_enu, e) for e in _AXES]).T
         vel = C @ vel @ C.T
     return att, vel
 
