@@ -24,8 +24,6 @@ from pathlib import Path
 
 import numpy as np
 
-from transfer_alignment.sim.scenario import NavTrack
-
 from .io import BagError, BagWriter, prepare_output
 
 #: Truth sidecar and params file inside a bag directory written by make_bag.
@@ -48,14 +46,22 @@ INPUT_TYPES = {
 
 
 @dataclass
-class BagTruth(NavTrack):
+class BagTruth:
     """The truth sidecar of a simulated bag (FLU body, ENU, SI units), shaped like the
-    simulator's Truth for eval.metrics: slave ``t`` (N,) s (bag time base), ``q_flu_enu``,
-    ``v_enu``, ``lat``, ``lon``, ``h``; constant ``gyro_bias_flu`` (rad/s) and ``accel_bias_flu``
-    (m/s^2); ``lever_arm_m``, ``mounting_rpy_rad``, ``master_latency_s``,
-    ``align_duration_s``; the ``scenario`` mapping, ``seed`` and ``start_time_ns``; what the
-    IMU samples are (``slave_imu_output``, ``master_imu_output``, from the scenario)."""
+    simulator's Truth (sim/flight.py NavTrack) for eval.metrics: slave ``t`` (N,) s (bag time
+    base), ``q_flu_enu``, ``v_enu``, ``lat``, ``lon``, ``h``; constant ``gyro_bias_flu``
+    (rad/s) and ``accel_bias_flu`` (m/s^2); ``lever_arm_m``, ``mounting_rpy_rad``,
+    ``master_latency_s``, ``align_duration_s``; the ``scenario`` mapping, ``seed`` and
+    ``start_time_ns``; what the IMU samples are (``slave_imu_output``, ``master_imu_output``,
+    from the scenario).  Not a subclass of NavTrack: reading a bag's truth (align-bag) must not
+    import the simulator (scipy.signal, over a second of start-up)."""
 
+    t: np.ndarray
+    q_flu_enu: np.ndarray
+    v_enu: np.ndarray
+    lat: np.ndarray
+    lon: np.ndarray
+    h: np.ndarray
     gyro_bias_flu: np.ndarray
     accel_bias_flu: np.ndarray
     lever_arm_m: np.ndarray

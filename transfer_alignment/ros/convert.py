@@ -206,22 +206,23 @@ class _Memo:
     """The results of a pure function of a covariance (and a few flags) by the exact bits of
     the covariance: drivers send the same covariance in every message, so the checks and axis
     maps of :func:`imu_covariance` and :func:`odometry_covariances` run once per distinct
-    value.  The latest tuple is also recognised by identity (the bag decoders share one tuple
-    among the messages of a chunk).  Array results are made read-only (they are shared)."""
+    value.  Tuples are also recognised by identity (the bag decoders share one tuple among the
+    messages of a chunk).  Array results are made read-only (they are shared)."""
 
-    __slots__ = ("_fn", "_table", "_last")
-    #: Distinct (covariance, flags) kept; the table is cleared when full.
+    __slots__ = ("_fn", "_table", "_ids")
+    #: Distinct (covariance, flags) kept; each table is cleared when full.
     MAX = 256
 
     def __init__(self, fn):
         self._fn = fn
         self._table: dict = {}
-        self._last = (None, None, None)
+        #: id of a tuple -> (the tuple, flags, result): the tuple held, so its id stays its own.
+        self._ids: dict = {}
 
     def __call__(self, values, *flags):
-        last_values, last_flags, last_out = self._last
-        if values is last_values and flags == last_flags:
-            return last_out
+        known = self._ids.get(id(values))
+        if known is not None and known[0] is values and known[1] == flags:
+            return known[2]
         try:
             key = (_bits(values), flags)
         except (TypeError, ValueError, struct.error):
@@ -235,7 +236,9 @@ class _Memo:
                 self._table.clear()
             self._table[key] = out
         if isinstance(values, tuple):                 # immutable: safe to know by identity
-            self._last = values, flags, out
+            if len(self._ids) >= self.MAX:
+                self._ids.clear()
+            self._ids[id(values)] = values, flags, out
         return out
 
 
