@@ -312,23 +312,26 @@ class Aligner:
 
     def _drain(self) -> list[AlignmentOutput]:
         """Process the queued slave samples the master now covers (or has left stale)."""
-        outs: list[AlignmentOutput] = []
         pairing = self._pairing
-        while pairing.pending:
-            if pairing.master.latest_t is None:
-                # Nothing to start from: keep a bounded queue of the most recent samples.
-                dropped = pairing.drop_old_waiting()
-                if dropped:
-                    self._log.count("slave_imu_dropped_waiting", dropped)
-                if self.loop is None:
-                    self._machine.reason = (self._guards.master_blocked()
-                                            or self._machine.restart_reason
-                                            + "; waiting for master navigation data")
-                break
-            s = pairing.pop_ready(0.0 if self.loop is None else self.loop.delay_s)
+        pending = pairing.pending
+        outs: list[AlignmentOutput] = []
+        pop_ready = pairing.pop_ready
+        while pending:
+            s = pop_ready(0.0 if self.loop is None else self.loop.delay_s)
             if s is None:
+                if pairing.master.latest_t is None:
+                    # Nothing to start from: keep a bounded queue of the most recent samples.
+                    dropped = pairing.drop_old_waiting()
+                    if dropped:
+                        self._log.count("slave_imu_dropped_waiting", dropped)
+                    if self.loop is None:
+                        self._machine.reason = (self._guards.master_blocked()
+                                                or self._machine.restart_reason
+                                                + "; waiting for master navigation data")
                 break
-            outs += self._process(s)
+            done = self._process(s)
+            if done:
+                outs += done
         return outs
 
     def _process(self, s: ImuSample) -> list[AlignmentOutput]:

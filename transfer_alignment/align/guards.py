@@ -87,11 +87,16 @@ class StreamGuards:
     def _imu(self, stream: str, s: ImuSample):
         """(t, gyro, accel) of a finite, plausible IMU sample; None when refused."""
         reject = self.log.reject
-        try:
-            t = float(s.t)
-            g, a = _floats(s.gyro_flu, 3), _floats(s.accel_flu, 3)
-        except (TypeError, ValueError):
-            return reject(stream, "bad_size", "wrong array size or type") or None
+        t, g, a = s.t, s.gyro_flu, s.accel_flu
+        # The intake's samples (tuples of Python floats) as they are; anything else converted.
+        if not (type(g) is tuple and type(a) is tuple and len(g) == 3 and len(a) == 3
+                and type(t) is float is type(g[0]) is type(g[1]) is type(g[2])
+                is type(a[0]) is type(a[1]) is type(a[2])):
+            try:
+                t = float(t)
+                g, a = _floats(g, 3), _floats(a, 3)
+            except (TypeError, ValueError):
+                return reject(stream, "bad_size", "wrong array size or type") or None
         # A sum of finite floats is finite unless it overflows: one cheap test for NaN and Inf.
         if not math.isfinite(t + g[0] + g[1] + g[2] + a[0] + a[1] + a[2]):
             return reject(stream, "non_finite", f"non-finite value at stamp {t}") or None
@@ -115,6 +120,8 @@ class StreamGuards:
                 back_from = last
         elif self._jump_runs:
             self._jump_runs.pop(SLAVE, None)
+        if type(s) is ImuSample and g is s.gyro_flu and a is s.accel_flu and t is s.t:
+            return s, back_from                     # already floats: no copy
         return ImuSample(t, g, a, s.gyro_cov, s.accel_cov), back_from
 
     def accept_slave(self, t: float) -> None:
@@ -198,6 +205,8 @@ class StreamGuards:
                 back = True
         elif self._jump_runs:
             self._jump_runs.pop(MASTER_IMU, None)
+        if type(s) is ImuSample and g is s.gyro_flu and a is s.accel_flu and t is s.t:
+            return s, back
         return ImuSample(t, g, a, s.gyro_cov, s.accel_cov), back
 
     def accept_master_imu(self, t: float) -> None:
