@@ -357,3 +357,29 @@ def test_run_equals_step_by_step_and_stops_at_a_bad_stamp():
     assert c.t == t[299]
     with pytest.raises(ValueError, match="as many stamps"):
         c.run(t[:10] + 10.0, w, f)
+
+
+def test_feed_equals_compensated_steps_in_python():
+    """``feed``: FLU -> RFU, minus the compensation, step, sum of the compensated specific
+    force and latest rate, bit for bit as the per-sample Python it replaces."""
+    rng = np.random.default_rng(4)
+    t = 0.005 * np.arange(1, 201)
+    w, f = rng.normal(0.0, 0.1, (200, 3)), rng.normal(0.0, 1.0, (200, 3)) + [0.0, 0.0, 9.8]
+    gc, ac = rng.normal(0.0, 1e-4, 3).tolist(), rng.normal(0.0, 1e-3, 3).tolist()
+    a, b = (Strapdown(0.0, np.eye(3), [5.0, 5.0, 0.0], LAT0, LON0, H0) for _ in range(2))
+    rows = [(tk, *wk, *fk) for tk, wk, fk in zip(t.tolist(), w.tolist(), f.tolist())]
+    sums, last = a.feed(rows, gc, ac, [1.0, 2.0, 3.0])
+    s = [1.0, 2.0, 3.0]
+    for tk, (gx, gy, gz), (fx, fy, fz) in zip(t.tolist(), w.tolist(), f.tolist()):
+        gyro = (-gy - gc[0], gx - gc[1], gz - gc[2])
+        accel = (-fy - ac[0], fx - ac[1], fz - ac[2])
+        b.step(tk, gyro, accel)
+        for i in range(3):
+            s[i] += accel[i]
+    np.testing.assert_array_equal(np.r_[a.q, a.v_enu, a.lat, a.lon, a.h, a.t],
+                                  np.r_[b.q, b.v_enu, b.lat, b.lon, b.h, b.t])
+    assert sums == tuple(s) and last == gyro
+    c = Strapdown(0.0, np.eye(3), [5.0, 5.0, 0.0], LAT0, LON0, H0)
+    with pytest.raises(ValueError, match="sample 100"):
+        c.feed(rows[:100] + rows[99:], gc, ac, [0.0, 0.0, 0.0])
+    assert c.t == t[99]

@@ -242,8 +242,12 @@ class ErrorStateLoop:
         C_s_rfu = att.dcm_from_rotvec(-phi0) @ C_s_rfu
         gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
-        self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
+        self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
+        #: samples stepped but not yet through the strapdown (t, rate, specific force FLU):
+        #: :meth:`step` integrates them in one compiled call when an epoch is due.
+        self._unfed: list[tuple] = []
         self._slave_means = IntervalMeans(p["slave_imu_sampling"])
+        self._instantaneous = p["slave_imu_sampling"] == "instantaneous"
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         self._S = aug.scale(L, state_scale(lat, h))
         sigma, beta = flexure_rfu(p)
@@ -268,24 +272,43 @@ class ErrorStateLoop:
     def step(self, s: ImuSample) -> bool:
         """One slave sample (FLU, rad/s and m/s^2; after :attr:`t_prev`): its mean over the
         interval since the previous one (``slave_imu_sampling``), bias compensation ("-CP"),
-        strapdown step; True when a filter epoch is due at its stamp."""
-        dt = s.t - self.t_prev
-        g, a = self._slave_means.mean(s.t, s.gyro_flu, s.accel_flu)
+        strapdown step; True when a filter epoch is due at its stamp.
+
+        The samples between two epochs are integrated together when the epoch is due (or
+        :attr:`sins` is read): the compensation only changes at an epoch, so the numbers are
+        those of one strapdown step per sample, at a fraction of the Python cost."""
+        t = s.t
+        dt = t - self.t_prev
+        if self._instantaneous:
+            g, a = self._slave_means.mean(t, s.gyro_flu, s.accel_flu)
+        else:
+            g, a = s.gyro_flu, s.accel_flu
+        self._unfed.append((t, *g, *a))
         self.last_dt = dt
-        gc, ac = self._gyro_comp_rfu, self._accel_comp_rfu
-        # FLU -> RFU: (x, y, z)_rfu = (-y, x, z)_flu; minus the compensation ("-CP").
-        gyro = (-g[1] - gc[0], g[0] - gc[1], g[2] - gc[2])
-        accel = (-a[1] - ac[0], a[0] - ac[1], a[2] - ac[2])
-        self.sins.step(s.t, gyro, accel)
-        self.t_prev = s.t
-        self._last_gyro_rfu = gyro
+        self.t_prev = t
         self._slave_cov = s.gyro_cov, s.accel_cov
+        if t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt:
+            self._feed_strapdown()
+            return True
+        return False
+
+    @property
+    def sins(self) -> Strapdown:
+        """The slave strapdown, every stepped sample integrated."""
+        if self._unfed:
+            self._feed_strapdown()
+        return self._sins
+
+    def _feed_strapdown(self) -> None:
+        """Integrate the samples stepped since the last call: minus the compensation, FLU ->
+        RFU, strapdown (nav/strapdown.py ``Strapdown.feed``), the sum of the compensated
+        specific force and the latest compensated rate kept for the epoch."""
+        rows, self._unfed = self._unfed, []
+        sums, self._last_gyro_rfu = self._sins.feed(rows, self._gyro_comp_rfu,
+                                                    self._accel_comp_rfu, self._accel_sum_rfu)
         sa = self._accel_sum_rfu
-        sa[0] += accel[0]
-        sa[1] += accel[1]
-        sa[2] += accel[2]
-        self._accel_n += 1
-        return s.t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt
+        sa[0], sa[1], sa[2] = sums
+        self._accel_n += len(rows)
 
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""

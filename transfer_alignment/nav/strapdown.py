@@ -216,6 +216,31 @@ def _run(s, t, w, f, q_out, v_out, p_out):
     return -1
 
 
+#: Layout of ``feed``'s work array: rate and specific-force compensation (RFU), the running
+#: sum of the compensated specific force, the latest compensated rate.
+_GC, _AC, _ASUM, _WLAST = 0, 3, 6, 9
+
+
+@numba.njit((_STATE, nt.float64[:, ::1], nt.float64[::1]), cache=True)
+def _feed(s, rows, work):
+    """``_step`` through ``rows`` (N, 7: t, rate FLU, specific force FLU), each sample taken to
+    RFU, (x, y, z)_rfu = (-y, x, z)_flu, minus the compensation in ``work`` (layout above),
+    whose sum and latest rate it updates.  Returns the index of the first sample that does
+    not follow the state time, -1 if none (the samples before it are done)."""
+    g0, g1, g2 = work[_GC], work[_GC + 1], work[_GC + 2]
+    a0, a1, a2 = work[_AC], work[_AC + 1], work[_AC + 2]
+    for k in range(rows.shape[0]):
+        wx, wy, wz = -rows[k, 2] - g0, rows[k, 1] - g1, rows[k, 3] - g2
+        fx, fy, fz = -rows[k, 5] - a0, rows[k, 4] - a1, rows[k, 6] - a2
+        if not _step(s, rows[k, 0], wx, wy, wz, fx, fy, fz):
+            return k
+        work[_ASUM] += fx
+        work[_ASUM + 1] += fy
+        work[_ASUM + 2] += fz
+        work[_WLAST], work[_WLAST + 1], work[_WLAST + 2] = wx, wy, wz
+    return -1
+
+
 @numba.njit((_STATE, _F8, _F8, _F8), cache=True)
 def _correct_attitude(s, x, y, z):
     """q <- q(phi) * q for the ENU rotation vector phi = (x, y, z) rad, in place."""
@@ -367,6 +392,23 @@ class Strapdown:
         if not _step(self._s, t, wx, wy, wz, fx, fy, fz):
             raise ValueError(f"IMU sample at t={t!r} does not follow the state time "
                              f"{self.t!r}")
+
+    def feed(self, rows, gyro_comp_rfu, accel_comp_rfu, accel_sum_rfu):
+        """Step through ``rows`` (N >= 1, 7: t s, rate FLU rad/s, specific force FLU m/s^2, each
+        the average over the interval ending at t) in one compiled call, each sample taken to RFU
+        and compensated: ``(-y, x, z)_flu - comp_rfu`` (the aligner's "-CP").  Returns the
+        running sum of the compensated specific forces started at ``accel_sum_rfu`` and the
+        last compensated rate (RFU), as tuples; the same numbers as ``step`` sample by sample.
+        Raises ValueError at the first sample that does not follow the previous one."""
+        rows = np.ascontiguousarray(rows, dtype=float).reshape(-1, 7)
+        work = np.array([*gyro_comp_rfu, *accel_comp_rfu, *accel_sum_rfu, 0.0, 0.0, 0.0],
+                        dtype=float)
+        k = _feed(self._s, rows, work)
+        if k >= 0:
+            raise ValueError(f"IMU sample {k} at t={rows[k, 0]!r} does not follow the state "
+                             f"time {self.t!r}")
+        out = work.tolist()
+        return tuple(out[_ASUM:_ASUM + 3]), tuple(out[_WLAST:_WLAST + 3])
 
     def run(self, t, gyro_rad_s, accel_m_s2) -> Trajectory:
         """Step through samples ``t`` (N,) s, ``gyro_rad_s`` (N, 3), ``accel_m_s2`` (N, 3), RFU,
