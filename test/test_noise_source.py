@@ -368,3 +368,48 @@ def test_master_rate_covariance_enters_the_velocity_through_the_lever_arm():
                              np.eye(3), cov)
     iv = p["installation_velocity_noise_m_s"]
     np.testing.assert_allclose(R[:2, :2], 1e-6 * np.eye(2) + iv**2 * np.eye(2) + cov[:2, :2])
+
+
+def _direct_imu_covariance(values, frd):
+    """imu_covariance without its memo: the checks and the axis map on every call."""
+    c = C.given_covariance(values, 3, 0)
+    if c is None:
+        return None
+    if frd:
+        c = C._FRD_FLU @ c @ C._FRD_FLU
+    return tuple(c.ravel().tolist())
+
+
+def test_covariance_memo_gives_the_direct_results_and_tells_signed_zeros_apart():
+    """The memo (by bits, and by identity for tuples) returns what the direct computation
+    returns for every kind of input, repeated and interleaved, and its arrays are read-only."""
+    diag = (1e-6, 0.0, 0.0, 0.0, 2e-6, 0.0, 0.0, 0.0, 3e-6)
+    cases = [diag, tuple(-v if v == 0.0 else v for v in diag), (0.0,) * 9, (-1.0,) + diag[1:],
+             (math.nan,) + diag[1:], (-1e-6,) + diag[1:], np.array(diag), list(diag),
+             (1e-6, 5e-7, 0.0, 1e-7, 2e-6, 0.0, 0.0, 0.0, 3e-6), ("a",) * 9, (1.0, 2.0)]
+    for _ in range(2):
+        for values in cases:
+            for frd in (False, True):
+                got, want = C.imu_covariance(values, frd), _direct_imu_covariance(values, frd)
+                assert (got is None) == (want is None)
+                if want is not None:
+                    assert np.array(got).tobytes() == np.array(want).tobytes()
+    signed = C.imu_covariance(cases[1])
+    assert math.copysign(1.0, signed[1]) == -1.0
+    assert math.copysign(1.0, C.imu_covariance(diag)[1]) == 1.0
+    full = np.arange(36, dtype=float).reshape(6, 6) * 1e-3
+    full = full @ full.T
+    odom = _odometry((0.0, 0.0, 0.3, math.sqrt(1 - 0.09)), pose_cov=full.ravel(),
+                     twist_cov=full.ravel())
+    q = (0.0, 0.0, 0.3, math.sqrt(1 - 0.09))
+    for ned in (False, True, False):
+        att, vel = C.odometry_covariances(odom, q, ned=ned)
+        want_att = C.given_covariance(full.ravel(), 6, 3)
+        want_vel = C.given_covariance(full.ravel(), 6, 0)
+        if ned:
+            want_att = C._NED_ENU @ want_att @ C._NED_ENU.T
+            want_vel = C._FRD_FLU @ want_vel @ C._FRD_FLU
+        R = np.array([C.quat_rotate(q, e) for e in np.eye(3)]).T     # as before the memo
+        np.testing.assert_array_equal(att, want_att)
+        np.testing.assert_array_equal(vel, R @ want_vel @ R.T)
+        assert not att.flags.writeable

@@ -172,6 +172,32 @@ def test_absurd_magnitudes_follow_their_parameters(clean):
     assert "40 rad/s" in al.last["slave_imu_rejected_last"]
 
 
+def _as(kind, sample, convert):
+    """``sample`` with its vectors (and, for ``float``, its scalars) converted."""
+    if kind == "master_nav":
+        q, v = convert(sample.q_flu_enu), convert(sample.v_enu)
+        if convert is _floats:
+            return sample._replace(t=float(sample.t), q_flu_enu=q, v_enu=v,
+                                   lat=float(sample.lat), lon=float(sample.lon),
+                                   h=float(sample.h))
+        return sample._replace(q_flu_enu=q, v_enu=v)
+    g, a = convert(sample.gyro_flu), convert(sample.accel_flu)
+    return sample._replace(t=float(sample.t), gyro_flu=g, accel_flu=a)
+
+
+def _floats(v):
+    return tuple(float(x) for x in v)
+
+
+def test_python_float_tuples_and_arrays_give_the_same_alignment(clean):
+    """The guards pass tuples of Python floats (the intake's) through untouched and convert
+    anything else: both give the outputs of the samples as the tests build them."""
+    events, reference = clean
+    for convert in (_floats, np.array):
+        assert_same_outputs(Aligner().run([(k, _as(k, s, convert)) for k, s in events]),
+                            reference)
+
+
 # ------------------------------------------------------------------ time jumps
 def test_a_looping_recording_restarts_once_and_then_aligns_like_a_fresh_start(clean):
     """The same 12 s played twice (a looping bag): one reset, after which the aligner gives

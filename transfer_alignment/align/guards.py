@@ -134,13 +134,22 @@ class StreamGuards:
     # ------------------------------------------------------------------ master navigation
     def check_master_nav(self, m: MasterNavSample) -> tuple[MasterNavSample, float | None] | None:
         reject = self.log.reject
-        try:
-            t = float(m.t)
-            q = _floats(m.q_flu_enu, 4)
-            ve, vn, vu = _floats(m.v_enu, 3)
-            lat, lon, h = float(m.lat), float(m.lon), float(m.h)
-        except (TypeError, ValueError):
-            return reject(MASTER_NAV, "bad_size", "wrong array size or type") or None
+        q, v = m.q_flu_enu, m.v_enu
+        # The intake's samples (tuples of Python floats) as they are; anything else converted.
+        if (type(q) is tuple and type(v) is tuple and len(q) == 4 and len(v) == 3
+                and type(m.t) is float is type(q[0]) is type(q[1]) is type(q[2]) is type(q[3])
+                is type(v[0]) is type(v[1]) is type(v[2]) is type(m.lat) is type(m.lon)
+                is type(m.h)):
+            t, lat, lon, h = m.t, m.lat, m.lon, m.h
+            ve, vn, vu = v
+        else:
+            try:
+                t = float(m.t)
+                q = _floats(q, 4)
+                ve, vn, vu = _floats(v, 3)
+                lat, lon, h = float(m.lat), float(m.lon), float(m.h)
+            except (TypeError, ValueError):
+                return reject(MASTER_NAV, "bad_size", "wrong array size or type") or None
         if not math.isfinite(t + q[0] + q[1] + q[2] + q[3] + ve + vn + vu + lat + lon + h):
             return reject(MASTER_NAV, "non_finite", f"non-finite value at stamp {t}") or None
         norm2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3]

@@ -171,10 +171,11 @@ def imu_from_msg(msg, frd: bool = False) -> ImuSample:
     """sensor_msgs/Imu -> ImuSample (FLU; ``frd=True`` for a driver publishing FRD axes), rate
     and specific force as tuples of the message's floats (the aligner takes any 3-sequence; no
     numpy on the per-sample path)."""
-    w, a = msg.angular_velocity, msg.linear_acceleration
-    t = stamp_to_s(msg.header.stamp)
-    gc = imu_covariance(msg.angular_velocity_covariance, frd)
-    ac = imu_covariance(msg.linear_acceleration_covariance, frd)
+    w, a, st = msg.angular_velocity, msg.linear_acceleration, msg.header.stamp
+    t = st.sec + st.nanosec * 1e-9                   # stamp_to_s, inline (200 Hz)
+    frd = bool(frd)
+    gc = _imu_covariance_memo(msg.angular_velocity_covariance, frd)
+    ac = _imu_covariance_memo(msg.linear_acceleration_covariance, frd)
     if frd:
         return ImuSample(t, (w.x, -w.y, -w.z), (a.x, -a.y, -a.z), gc, ac)
     return ImuSample(t, (w.x, w.y, w.z), (a.x, a.y, a.z), gc, ac)
@@ -203,7 +204,7 @@ def given_covariance(values, n: int, first: int) -> np.ndarray | None:
 
 
 class _Memo:
-    """The results of a pure function of a covariance (and a few flags) by the exact bits of
+    """The results of a pure function of a covariance and a flag (bool) by the exact bits of
     the covariance: drivers send the same covariance in every message, so the checks and axis
     maps of :func:`imu_covariance` and :func:`odometry_covariances` run once per distinct
     value.  Tuples are also recognised by identity (the bag decoders share one tuple among the
@@ -219,17 +220,17 @@ class _Memo:
         #: id of a tuple -> (the tuple, flags, result): the tuple held, so its id stays its own.
         self._ids: dict = {}
 
-    def __call__(self, values, *flags):
+    def __call__(self, values, flag: bool):
         known = self._ids.get(id(values))
-        if known is not None and known[0] is values and known[1] == flags:
+        if known is not None and known[0] is values and known[1] is flag:
             return known[2]
         try:
-            key = (_bits(values), flags)
+            key = (_bits(values), flag)
         except (TypeError, ValueError, struct.error):
-            return self._fn(values, *flags)          # not numbers: the function says why
+            return self._fn(values, flag)            # not numbers: the function says why
         out = self._table.get(key, _MISSING)
         if out is _MISSING:
-            out = self._fn(values, *flags)
+            out = self._fn(values, flag)
             if isinstance(out, np.ndarray):
                 out.flags.writeable = False
             if len(self._table) >= self.MAX:
@@ -238,7 +239,7 @@ class _Memo:
         if isinstance(values, tuple):                 # immutable: safe to know by identity
             if len(self._ids) >= self.MAX:
                 self._ids.clear()
-            self._ids[id(values)] = values, flags, out
+            self._ids[id(values)] = values, flag, out
         return out
 
 

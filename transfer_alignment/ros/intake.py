@@ -104,20 +104,26 @@ class MessageIntake:
         self._last_ns = {topic: -1 for topic in INPUT_TOPICS}
         #: (topic, field) -> the frame id learnt from the topic's first checked message.
         self._seen_frames: dict[tuple[str, str], str] = {}
+        #: (topic, field, frame id) that passed :meth:`_frame_reason` (the per-message test
+        #: is a set lookup; forgotten with the learnt ids).
+        self._frames_ok: set[tuple[str, str, str]] = set()
+        self._slave_frd = bool(values["slave_frd"])
         self._waiting: dict[str, OrderedDict[int, Any]] = {MASTER_ODOMETRY: OrderedDict(),
                                                           MASTER_FIX: OrderedDict()}
 
     # ------------------------------------------------------------------ inputs
     def on_slave_imu(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/Imu of the slave."""
-        p = self.params
-        reason = (C.check_imu(msg)
-                  or self._frame_reason(SLAVE_IMU, "frame_id", msg.header.frame_id))
+        header = msg.header
+        reason = C.check_imu(msg)
+        if not reason and (SLAVE_IMU, "frame_id", header.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(SLAVE_IMU, "frame_id", header.frame_id)
         if reason:
             self.counters[SLAVE_IMU].reject(reason)
             return []
-        sample = C.imu_from_msg(msg, p["slave_frd"])
-        self._last_ns[SLAVE_IMU] = C.stamp_to_ns(msg.header.stamp)
+        sample = C.imu_from_msg(msg, self._slave_frd)
+        st = header.stamp
+        self._last_ns[SLAVE_IMU] = st.sec * C.NS_PER_S + st.nanosec
         return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
                                self.aligner.add_slave_imu, sample)[0]
 
@@ -137,8 +143,9 @@ class MessageIntake:
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/Imu of the master (body rate for the lever-arm term)."""
         p = self.params
-        reason = (C.check_imu(msg)
-                  or self._frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id))
+        reason = C.check_imu(msg)
+        if not reason and (MASTER_IMU, "frame_id", msg.header.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id)
         if reason:
             self.counters[MASTER_IMU].reject(reason)
             return []
@@ -155,6 +162,7 @@ class MessageIntake:
         """Restart the alignment (counters and pairing buffers are kept; the frame ids learnt
         by ``first_seen`` are forgotten)."""
         self._seen_frames.clear()
+        self._frames_ok.clear()
         self.aligner.reset()
 
     def last_stamp_ns(self, topic: str) -> int:
@@ -177,15 +185,19 @@ class MessageIntake:
     def _frame_reason(self, topic: str, field: str, got: str) -> str:
         """'' when frame id ``got`` of ``topic``'s ``field`` passes ``frame_id_check`` (a first
         one is learnt in ``first_seen``), else the ``bad frame`` reason naming the parameter."""
+        if (topic, field, got) in self._frames_ok:
+            return ""
         name = FRAME_FIELDS[(topic, field)]
         if self.params["frame_id_check"] == "strict":
             expected = self.params[name]
             if not expected or got == expected:
+                self._frames_ok.add((topic, field, got))
                 return ""
             return (f"bad frame: {topic} {field} '{got}', expected '{expected}' (parameter "
                     f"{name}, or frame_id_check:=first_seen to accept the input's ids)")
         first = self._seen_frames.setdefault((topic, field), got)
         if got == first:
+            self._frames_ok.add((topic, field, got))
             return ""
         return (f"bad frame: {topic} {field} '{got}' changed from '{first}' first seen "
                 f"(parameter frame_id_check:=strict with {name}:='' accepts any)")
