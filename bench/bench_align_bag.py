@@ -2,12 +2,14 @@
 messages), the current tree against a baseline commit in the same run:
 
     python bench/bench_align_bag.py [--scenario paper] [--bag PATH] [--baseline REV]
-                                    [--repeats 1]
+                                    [--repeats 1] [-p NAME:=VALUE ...]
 
 The bag is made with make-bag in a temporary directory (about a minute) unless ``--bag`` names
 one.  The baseline is the package at git revision ``--baseline`` (default: the last commit
 before the compiled strapdown and the streamed outputs), exported with ``git archive`` to a
-temporary directory and run by the same interpreter.
+temporary directory (its kernels compiled into its own cache first) and run by the same
+interpreter; ``-p`` overrides go to both trees (``-p model:=full15``: one model instead of the
+default bank).
 
 Rows:
 - start-up: importing what align-bag imports (the numba kernels loaded from their cache; once
@@ -33,14 +35,17 @@ from pathlib import Path
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.bag import align, cdr, io, make
 from transfer_alignment.eval import run
+from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.ros.intake import MessageIntake
 from transfer_alignment.sim import simulate
 
 ROOT = Path(__file__).resolve().parents[1]
 #: The last commit with the pure-Python strapdown and every align-bag output kept in memory.
 BASELINE = "fac1f91"
-IMPORTS = ("import transfer_alignment.bag.align, transfer_alignment.align.aligner, "
-           "transfer_alignment.ros.intake, transfer_alignment.ros.outputs")
+IMPORTS = ("import transfer_alignment.bag.align, transfer_alignment.bag.make, "
+           "transfer_alignment.align.aligner, transfer_alignment.ros.intake, "
+           "transfer_alignment.ros.outputs, transfer_alignment.ros.alignment_node, "
+           "transfer_alignment.eval.run")
 CLI = "from transfer_alignment.cli import main; sys.exit(main())"
 
 
@@ -129,6 +134,8 @@ def main() -> None:
     ap.add_argument("--repeats", type=int, default=1)
     ap.add_argument("--bag", default=None, help="an existing make-bag bag to use")
     ap.add_argument("--baseline", default=BASELINE, help="git revision to compare against")
+    ap.add_argument("-p", "--param", action="append", default=[], metavar="NAME:=VALUE",
+                    help="aligner parameter override for both trees, e.g. -p model:=full15")
     args = ap.parse_args()
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -143,6 +150,8 @@ def main() -> None:
         truth = make.load_truth(bag / make.TRUTH_FILE)
         span = float(truth.t[-1] - truth.t[0])
         trees = {"baseline": export(args.baseline, tmp / "baseline"), "current": ROOT}
+        # The exported tree's kernels compiled into its cache once, as `make venv` does.
+        child(trees["baseline"], IMPORTS)
 
         print(f"{span:.0f} s flight; baseline {args.baseline}")
         fresh = child(ROOT, IMPORTS, env={"NUMBA_CACHE_DIR": str(tmp / "empty_cache")})
@@ -154,7 +163,8 @@ def main() -> None:
                 ("start-up (imports)", IMPORTS, ()),
                 ("align-bag", CLI,
                  ("align-bag", str(bag), "--params-file", str(bag / make.PARAMS_FILE),
-                  "--no-progress", "--overwrite", "--output"))):
+                  *(a for v in args.param for a in ("-p", v)), "--no-progress",
+                  "--overwrite", "--output"))):
             rows = {}
             for name, tree in trees.items():
                 out = (str(tmp / f"out_{name}"),) if argv else ()
@@ -168,7 +178,8 @@ def main() -> None:
         print("output bags, baseline vs current:", same_bags(tmp / "out_baseline",
                                                             tmp / "out_current"))
 
-        params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})
+        params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE),
+                                                parse_overrides(args.param))
         flight = simulate(truth.scenario, seed=truth.seed)
         events = list(run.flight_events(flight))
         rows = [("aligner (simulated samples)",
