@@ -15,7 +15,7 @@ from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu
 
 from transfer_alignment.align import params as P
-from transfer_alignment.align.loop import measurement_noise, process_noise
+from transfer_alignment.align.noise import measurement_noise, process_noise
 from transfer_alignment.align.types import AlignmentState, MasterNavSample
 from transfer_alignment.eval import run
 from transfer_alignment.model import augmented as aug

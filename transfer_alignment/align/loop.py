@@ -34,6 +34,7 @@ from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
+from .noise import measurement_noise, process_noise
 from .sync import MasterAt
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
@@ -99,72 +100,8 @@ def flexure_rfu(p: dict) -> tuple[np.ndarray, np.ndarray]:
             np.abs(att.flu_to_rfu(p["flexure_beta_rad_s"])))
 
 
-#: FLU -> RFU axes, (x, y, z)_rfu = (-y, x, z)_flu.
-_RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
-
-
-def _flu_cov_rfu(cov9) -> np.ndarray:
-    """A 3x3 covariance given row-major in FLU (9 values) in RFU axes."""
-    c = np.asarray(cov9, dtype=float).reshape(3, 3)
-    return _RFU_FLU @ c @ _RFU_FLU.T
-
-
-def process_noise(p: dict, accel_cov=None, gyro_cov=None, dt_s: float = 0.0):
-    """(Qc, source): Qc of the accelerometer and gyro white noise (m^2/s^3, rad^2/s, RFU body
-    axes) and 'messages', 'parameters' or 'mixed'.  With ``noise_source`` messages, a slave
-    per-sample covariance (FLU, 9 values; None when not given) times the sample interval
-    ``dt_s`` (s) is the noise density squared (sigma^2 dt = N^2); else the parameters."""
-    vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
-    arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
-    Qc = np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
-    used = []
-    if p["noise_source"] == "messages" and dt_s > 0.0:
-        for i, cov in ((0, accel_cov), (3, gyro_cov)):
-            if cov is not None:
-                Qc[i:i + 3, i:i + 3] = _flu_cov_rfu(cov) * dt_s
-            used.append(cov is not None)
-    return Qc, _source(used)
-
-
 #: Filter keyword arguments named differently from the parameter they come from.
 _FILTER_KWARG_PARAM = {"order": "adapt_order", "noise_memory": "noise_memory_s"}
-
-
-def _source(used: list) -> str:
-    """'messages' when every block came from them, 'parameters' when none did, else 'mixed'."""
-    return "messages" if used and all(used) else "mixed" if any(used) else "parameters"
-
-
-def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
-                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None):
-    """(R, source): R of the ``layout``'s measurement rows (velocity residual ENU, m/s, the
-    horizontal or all three components; attitude residual, rad, ``phi`` ENU with
-    ``attitude_measurement`` dcm) and 'messages', 'parameters' or 'mixed'.
-
-    With ``noise_source`` messages and the master sample ``m`` carrying them: the master's
-    ENU velocity covariance plus ``lever_cov_enu`` (the lever-arm term's from the master rate
-    covariance, or None) plus the installation's ``installation_velocity_noise_m_s`` squared;
-    the master's attitude covariance (rotation about the ENU axes) mapped by ``H_att``
-    (d residual / d phi: identity for dcm, the Euler Jacobian otherwise) plus
-    ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
-    ``velocity_noise_m_s`` / ``attitude_noise_deg``."""
-    R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
-    used = []
-    if p["noise_source"] == "messages" and m is not None:
-        rv, ra = layout.meas_velocity, layout.meas_attitude
-        nv = rv.stop - rv.start
-        if m.vel_cov_enu is not None:
-            iv = p["installation_velocity_noise_m_s"]
-            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv] + iv * iv * np.eye(nv)
-            if lever_cov_enu is not None:
-                V = V + lever_cov_enu[:nv, :nv]
-            R[rv, rv] = V
-        if m.att_cov_enu is not None:
-            ia = p["installation_attitude_noise_deg"] * DEG
-            H = np.eye(3) if H_att is None else H_att
-            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T + ia * ia * np.eye(3)
-        used = [m.vel_cov_enu is not None, m.att_cov_enu is not None]
-    return R, _source(used)
 
 
 class Epoch(NamedTuple):
