@@ -32,6 +32,8 @@ import time
 from io import BytesIO
 from pathlib import Path
 
+import numpy as np
+
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.bag import align, cdr, io, make
 from transfer_alignment.eval import run
@@ -110,20 +112,66 @@ def child(tree: Path, code: str, *args: str, env: dict | None = None
     return wall, ru.ru_utime + ru.ru_stime, rss_mb
 
 
-def same_bags(a: Path, b: Path) -> str:
-    """'identical (N messages)' or where the two bags' messages first differ."""
-    n = 0
+def _leaves(msg, path=""):
+    """(field path, value) of every leaf of a decoded message (arrays as their elements)."""
+    fields = getattr(msg, "__dataclass_fields__", None)
+    if fields:
+        for f in fields:
+            yield from _leaves(getattr(msg, f), f"{path}.{f}")
+    elif isinstance(msg, (list, tuple, np.ndarray)):
+        for i, v in enumerate(msg):
+            yield from _leaves(v, f"{path}[]")
+    else:
+        yield path, msg
+
+
+def _number(v):
+    """``v`` as a float when it is one (or a string that reads as one), else None."""
+    if isinstance(v, (bool, np.bool_)):
+        return None
+    try:
+        return float(v)
+    except (TypeError, ValueError):
+        return None
+
+
+def same_bags(a: Path, b: Path, rtol: float = 1e-8) -> str:
+    """'identical (N messages)', 'equal to rounding (...)' when only numbers differ, by at most
+    ``rtol`` of the largest magnitude of their field over the bag (numbers printed in the status
+    strings included), or where the two bags' messages first differ."""
+    n = exact = 0
+    worst: dict[str, list[float]] = {}
     with io.open_bag(a) as ra, io.open_bag(b) as rb:
-        if io.topic_types(ra) != io.topic_types(rb):
+        types = io.topic_types(ra)
+        if types != io.topic_types(rb):
             return "DIFFERENT topics"
+        store = io.typestore()
         for x, y in zip(io.messages(ra), io.messages(rb)):
-            if x != y:
-                return f"DIFFERENT at message {n} ({x[0]} / {y[0]})"
             n += 1
+            if x == y:
+                exact += 1
+                continue
+            if x[:2] != y[:2]:
+                return f"DIFFERENT at message {n - 1} ({x[0]} / {y[0]})"
+            ma = store.deserialize_cdr(x[2], types[x[0]])
+            mb = store.deserialize_cdr(y[2], types[y[0]])
+            for (path, u), (_, v) in zip(_leaves(ma), _leaves(mb)):
+                if u == v:
+                    continue
+                fu, fv = _number(u), _number(v)
+                if fu is None or fv is None:
+                    return f"DIFFERENT at message {n - 1} ({x[0]}{path}: {u!r} / {v!r})"
+                w = worst.setdefault(x[0] + path, [0.0, 0.0])
+                w[0], w[1] = max(w[0], abs(fu - fv)), max(w[1], abs(fu), abs(fv))
         if n != sum(c.msgcount for c in ra.connections) or n != sum(
                 c.msgcount for c in rb.connections):
             return "DIFFERENT message counts"
-    return f"identical ({n} messages)"
+    if exact == n:
+        return f"identical ({n} messages)"
+    rel = max(d / m if m > 0.0 else 0.0 for d, m in worst.values())
+    verdict = "equal to rounding" if rel <= rtol else "DIFFERENT numbers"
+    return (f"{verdict} ({n} messages, {exact} byte-identical; largest difference "
+            f"{rel:.1e} of the field's largest magnitude)")
 
 
 def main() -> None:
