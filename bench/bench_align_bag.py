@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import argparse
 import os
+import re
 import subprocess
 import sys
 import tarfile
@@ -125,20 +126,21 @@ def _leaves(msg, path=""):
         yield path, msg
 
 
-def _number(v):
-    """``v`` as a float when it is one (or a string that reads as one), else None."""
-    if isinstance(v, (bool, np.bool_)):
-        return None
-    try:
-        return float(v)
-    except (TypeError, ValueError):
-        return None
+_NUMBER = re.compile(r"[-+]?(?:\d+\.?\d*|\.\d+)(?:[eE][-+]?\d+)?")
+
+
+def _same_text(u: str, v: str, rtol: float = 2e-5) -> bool:
+    """Two status strings equal but for the last printed digit of their numbers."""
+    if _NUMBER.sub("#", u) != _NUMBER.sub("#", v):
+        return False
+    return all(abs(float(a) - float(b)) <= rtol * max(abs(float(a)), abs(float(b)))
+               for a, b in zip(_NUMBER.findall(u), _NUMBER.findall(v)))
 
 
 def same_bags(a: Path, b: Path, rtol: float = 1e-8) -> str:
-    """'identical (N messages)', 'equal to rounding (...)' when only numbers differ, by at most
-    ``rtol`` of the largest magnitude of their field over the bag (numbers printed in the status
-    strings included), or where the two bags' messages first differ."""
+    """'identical (N messages)', 'equal to rounding (...)' when only numbers differ (floats by at
+    most ``rtol`` of the largest magnitude of their field over the bag, the numbers printed in
+    the status strings in their last digit), or where the two bags' messages first differ."""
     n = exact = 0
     worst: dict[str, list[float]] = {}
     with io.open_bag(a) as ra, io.open_bag(b) as rb:
@@ -158,17 +160,18 @@ def same_bags(a: Path, b: Path, rtol: float = 1e-8) -> str:
             for (path, u), (_, v) in zip(_leaves(ma), _leaves(mb)):
                 if u == v:
                     continue
-                fu, fv = _number(u), _number(v)
-                if fu is None or fv is None:
+                if isinstance(u, str) and isinstance(v, str) and _same_text(u, v):
+                    continue
+                if not isinstance(u, float) or not isinstance(v, float):
                     return f"DIFFERENT at message {n - 1} ({x[0]}{path}: {u!r} / {v!r})"
                 w = worst.setdefault(x[0] + path, [0.0, 0.0])
-                w[0], w[1] = max(w[0], abs(fu - fv)), max(w[1], abs(fu), abs(fv))
+                w[0], w[1] = max(w[0], abs(u - v)), max(w[1], abs(u), abs(v))
         if n != sum(c.msgcount for c in ra.connections) or n != sum(
                 c.msgcount for c in rb.connections):
             return "DIFFERENT message counts"
     if exact == n:
         return f"identical ({n} messages)"
-    rel = max(d / m if m > 0.0 else 0.0 for d, m in worst.values())
+    rel = max((d / m if m > 0.0 else 0.0 for d, m in worst.values()), default=0.0)
     verdict = "equal to rounding" if rel <= rtol else "DIFFERENT numbers"
     return (f"{verdict} ({n} messages, {exact} byte-identical; largest difference "
             f"{rel:.1e} of the field's largest magnitude)")
