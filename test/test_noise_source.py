@@ -239,8 +239,9 @@ def test_message_covariances_equal_to_the_parameters_give_the_same_alignment(fli
     vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665
     slave_cov = (tuple((arw**2 / dt * np.eye(3)).ravel()), tuple((vrw**2 / dt * np.eye(3)).ravel()))
     sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+    # One master read per epoch: the mean over the master samples divides only the messages'.
     common = dict(attitude_measurement="dcm", installation_velocity_noise_m_s=0.0,
-                  installation_attitude_noise_deg=0.0)
+                  installation_attitude_noise_deg=0.0, master_averaging=False)
     ref = _align(flight, _events(flight), **common)
     same = _align(flight, _events(flight, slave_cov, sa**2 * np.eye(3), sv**2 * np.eye(3)),
                   **common)

@@ -112,6 +112,12 @@
     # attitude_noise_deg less a 0.005 deg master).
     # Range [0, 90]. Live: may change while running.
     installation_attitude_noise_deg: 0.0087
+    # match the mean of the residuals at every master sample within a filter epoch (the slave
+    # navigation read at each master stamp) with the master's covariances from the messages
+    # divided by their number: assumes the master's errors white from sample to sample (false
+    # for a master whose output errors are correlated; then one master read per epoch).
+    # Live: may change while running.
+    master_averaging: true
     # initial position error standard deviation, m.
     # Range (0, 1e+06]. Fixed after start-up.
     init_position_std_m: 5.0

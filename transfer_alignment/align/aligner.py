@@ -361,9 +361,11 @@ class Aligner:
                             f"({dt / mean:.1f} sample intervals) bridged by one step", s.t)
         else:
             self._dt_mean = mean + 0.05 * (dt - mean)
-        if loop.step(s):
-            return self._epoch(s.t)
-        return []
+        due = loop.step(s)
+        if self.params["master_averaging"] and not loop.free_inertial \
+                and not self._guards.master_blocked():
+            loop.observe_master(self._pairing.master, self._pairing.master_gyro_at)
+        return self._epoch(s.t) if due else []
 
     def _epoch(self, t: float) -> list[AlignmentOutput]:
         """The loop's filter epoch at slave stamp ``t`` (s) with the master paired to it, then

@@ -178,6 +178,11 @@ class ModelBank:
             due = lp.step(s)
         return due
 
+    def observe_master(self, master, gyro_at) -> None:
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master`."""
+        for lp in self.loops:
+            lp.observe_master(master, gyro_at)
+
     def nav_finite(self) -> bool:
         return all(lp.nav_finite() for lp in self.loops)
 

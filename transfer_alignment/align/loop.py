@@ -33,8 +33,9 @@ from transfer_alignment.nav.sampling import IntervalMeans
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
+from .averaging import MasterAverage
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
-from .sync import MasterAt
+from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
 from .verdict import Verdict
@@ -136,7 +137,8 @@ def _source(used: list) -> str:
 
 
 def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
-                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None):
+                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None,
+                      n_mean: int = 1):
     """(R, source): R of the ``layout``'s measurement rows (velocity residual ENU, m/s, the
     horizontal or all three components; attitude residual, rad, ``phi`` ENU with
     ``attitude_measurement`` dcm) and 'messages', 'parameters' or 'mixed'.
@@ -147,7 +149,10 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
     the master's attitude covariance (rotation about the ENU axes) mapped by ``H_att``
     (d residual / d phi: identity for dcm, the Euler Jacobian otherwise) plus
     ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
-    ``velocity_noise_m_s`` / ``attitude_noise_deg``."""
+    ``velocity_noise_m_s`` / ``attitude_noise_deg``.  ``n_mean``: the residual is the mean of
+    that many master samples (``master_averaging``, align/averaging.py): the master's and the
+    lever-arm term's covariances are divided by it (white from sample to sample), the
+    installation noise is not."""
     R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
     used = []
     if p["noise_source"] == "messages" and m is not None:
@@ -155,14 +160,14 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
         nv = rv.stop - rv.start
         if m.vel_cov_enu is not None:
             iv = p["installation_velocity_noise_m_s"]
-            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv] + iv * iv * np.eye(nv)
+            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv]
             if lever_cov_enu is not None:
                 V = V + lever_cov_enu[:nv, :nv]
-            R[rv, rv] = V
+            R[rv, rv] = V / n_mean + iv * iv * np.eye(nv)
         if m.att_cov_enu is not None:
             ia = p["installation_attitude_noise_deg"] * DEG
             H = np.eye(3) if H_att is None else H_att
-            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T + ia * ia * np.eye(3)
+            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T / n_mean + ia * ia * np.eye(3)
         used = [m.vel_cov_enu is not None, m.att_cov_enu is not None]
     return R, _source(used)
 
@@ -243,6 +248,8 @@ class ErrorStateLoop:
         gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         self.sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
+        #: the residuals of the epoch's master samples (``master_averaging``).
+        self.average = MasterAverage(s.t, self.sins.q, self.sins.v_enu)
         self._slave_means = IntervalMeans(p["slave_imu_sampling"])
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         self._S = aug.scale(L, state_scale(lat, h))
@@ -286,6 +293,21 @@ class ErrorStateLoop:
         sa[2] += accel[2]
         self._accel_n += 1
         return s.t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt
+
+    def observe_master(self, master: MasterBuffer, gyro_at) -> None:
+        """``master_averaging``, after each :meth:`step` while aligning with the master
+        usable: the residual at every master sample of ``master`` valid since the previous
+        slave stamp (read at :meth:`master_time`; ``gyro_at``: the master rate at a master
+        time, ``Pairing.master_gyro_at``), summed for the epoch (align/averaging.py)."""
+        avg, sins, d = self.average, self.sins, self.delay_s
+        t, q, v = self.t_prev, sins.q, sins.v_enu
+        for m in master.within(avg.t_prev + d, t + d):
+            q_k, v_k = avg.slave_at(m.t - d, t, q, v)
+            gyro = gyro_at(m.t)
+            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
+            avg.add(aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
+                                         ref[2], self.params["attitude_measurement"])[0])
+        avg.advance(t, q, v)
 
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""
@@ -344,6 +366,7 @@ class ErrorStateLoop:
                         math.atan2(-C[0, 1], C[1, 1]), f_enu, rates)
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
+        self.average.restart(t, sins.q, sins.v_enu)
         return out
 
     # ------------------------------------------------------------------ filter
@@ -355,6 +378,14 @@ class ErrorStateLoop:
         """The slave's latest compensated rate in master body axes (FLU, rad/s)."""
         return self._C_mount_flu @ att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
 
+    def _reference(self, m: MasterAt, gyro_m_flu: np.ndarray):
+        """(C_m FLU -> ENU, the reference C RFU -> ENU through the mounting, and the slave
+        point's velocity ENU, lat, lon, h over the lever arm) of the master ``m`` with its rate
+        ``gyro_m_flu`` (rad/s)."""
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        return (C_m_flu, att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu),
+                *slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m))
+
     def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
         """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
         master rate ``gyro_m`` (FLU rad/s or None: the slave's through the mounting) and the
@@ -362,17 +393,16 @@ class ErrorStateLoop:
         reason) of a failed filter (nothing fed back then), None otherwise."""
         sins = self.sins
         p = self.params
-        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
                       else self._slave_rate_master_flu())
-        v_ref, lat_ref, lon_ref, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
-        C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
+        C_m_flu, C_ref_rfu, v_ref, lat_ref, lon_ref, h_ref = self._reference(m, gyro_m_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).
         L = self.layout
         z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                                     p["attitude_measurement"])
+        z, n_mean = self.average.mean(z) if p["master_averaging"] else (z, 1)
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
-            p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu))
+            p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
                                 else np.diag(np.asarray(m.att_cov_enu, float)).copy())
         if L.extra:

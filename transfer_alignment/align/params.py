@@ -168,6 +168,11 @@ PARAMETERS: tuple[Param, ...] = (
           "installation's own attitude match noise (flexure, vibration), added to the "
           "master's attitude covariance from the messages, deg (the default: "
           "attitude_noise_deg less a 0.005 deg master)", 0.0, 90.0, live=True),
+    Param("master_averaging", True, "bool", "match the mean of the residuals at every master "
+          "sample within a filter epoch (the slave navigation read at each master stamp) with "
+          "the master's covariances from the messages divided by their number: assumes the "
+          "master's errors white from sample to sample (false for a master whose output "
+          "errors are correlated; then one master read per epoch)", live=True),
     Param("init_position_std_m", 5.0, "float", "initial position error standard deviation, m",
           0.0, 1e6, open_low=True),
     Param("init_velocity_std_m_s", 0.1, "float", "initial velocity error standard deviation, "

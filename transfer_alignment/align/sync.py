@@ -83,6 +83,11 @@ class MasterBuffer:
         """True when ``t`` lies within the held samples (interpolation possible)."""
         return bool(self._t) and self._t[0] <= t <= self._t[-1]
 
+    def within(self, t0: float, t1: float) -> list[MasterAt]:
+        """The samples held with a time of validity in (``t0``, ``t1``] (s), in order."""
+        i, j = bisect.bisect_right(self._t, t0), bisect.bisect_right(self._t, t1)
+        return [self.at(t) for t in self._t[i:j]]
+
     def at(self, t: float) -> MasterAt | None:
         """The master interpolated to ``t`` (time of validity, s); None if not covered or if
         the bracketing samples are more than ``max_gap_s`` apart."""

@@ -1,0 +1,72 @@
+"""``master_averaging``: the match residual of a filter epoch as the mean over every master
+sample within it, instead of the one master read at the epoch's stamp.
+
+A 10 Hz update against a 50 Hz master otherwise uses one master sample in five.  Here the
+slave navigation is read at each master sample's time of validity t_k within the epoch
+(t_prev, t] (interpolated between the bracketing slave stamps: velocity linearly, attitude by
+slerp; exact when the stamps coincide), the residual z_k formed as at the epoch
+(:meth:`~.loop.ErrorStateLoop.residual`: lever arm with the master rate at t_k, mounting), and
+the update uses their mean with the master's covariances divided by their number N.
+
+Assumptions, both documented with the parameter:
+
+- the master's errors are white from sample to sample (independent noise per message), so the
+  mean of N residuals has the master's covariance over N; the installation noise (flexure,
+  vibration: correlated over the epoch) and the parameters' R are not divided;
+- the residuals are read as of the epoch's stamp: their own drift over one epoch (mean lag half
+  the epoch, the error growth f x phi dt, below 1e-4 m/s for 0.1 s) is neglected beside the
+  noise of the mean.
+
+For an INS master whose output errors are correlated from sample to sample (Schuler, filter
+smoothing) the division overstates the information: set ``master_averaging`` false there.
+"""
+from __future__ import annotations
+
+import numpy as np
+
+from .sync import slerp
+
+
+class MasterAverage:
+    """The running sum of one epoch's residuals and the slave navigation at the previous
+    slave stamp (for the interpolation to master stamps between slave stamps)."""
+
+    def __init__(self, t: float, q_rfu_enu: np.ndarray, v_enu: np.ndarray):
+        self._prev = (t, q_rfu_enu, v_enu)
+        self._sum: np.ndarray | None = None
+        #: number of residuals summed in this epoch.
+        self.n = 0
+
+    def restart(self, t: float, q_rfu_enu: np.ndarray, v_enu: np.ndarray) -> None:
+        """A new epoch from the slave navigation at stamp ``t`` (s; after the feedback):
+        quaternion xyzw RFU -> ENU, velocity ENU m/s."""
+        self.__init__(t, q_rfu_enu, v_enu)
+
+    @property
+    def t_prev(self) -> float:
+        """The previous slave stamp (s)."""
+        return self._prev[0]
+
+    def slave_at(self, t_k: float, t: float, q: np.ndarray, v: np.ndarray):
+        """(q, v) of the slave navigation at ``t_k`` in [previous stamp, ``t``], from the
+        previous slave stamp's and this one's (``t``, ``q``, ``v``)."""
+        t0, q0, v0 = self._prev
+        if t - t0 <= 0.0 or t_k >= t:
+            return q, v
+        u = max((t_k - t0) / (t - t0), 0.0)
+        return slerp(q0, q, u), (1.0 - u) * v0 + u * v
+
+    def add(self, z: np.ndarray) -> None:
+        """One master sample's residual (the layout's measurement rows)."""
+        self._sum = z.copy() if self._sum is None else self._sum + z
+        self.n += 1
+
+    def advance(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
+        """The slave navigation at stamp ``t`` becomes the previous one."""
+        self._prev = (t, q, v)
+
+    def mean(self, z_epoch: np.ndarray) -> tuple[np.ndarray, int]:
+        """(the mean residual, N) of this epoch; (``z_epoch``, 1) when none was summed."""
+        if self.n == 0:
+            return z_epoch, 1
+        return self._sum / self.n, self.n
