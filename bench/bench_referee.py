@@ -42,7 +42,8 @@ from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.eval import referee as R
 
 COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "floor_aided_m",
-           "gyro_err_dph", "roll_arcmin", "pitch_arcmin", "heading_arcmin", "mount_err_arcmin")
+           "gyro_err_dph", "accel_err_mg", "roll_arcmin", "pitch_arcmin", "heading_arcmin",
+           "mount_err_arcmin")
 
 #: The first entropy word of the mounting draws (``--mount-deg-max``), the seed the second.
 MOUNT_STREAM = 0x6D6F756E
@@ -108,16 +109,17 @@ def run_one(flight: str, filter_name: str, overrides: dict, work: str,
 def table(rows: list[dict], scenarios, filters) -> str:
     """The per-flight rows and the medians per scenario and filter, as text."""
     head = (f"{'scenario':<10} {'seed':>4} {'filter':<7} {'ratio':>7} {'10-min m':>9} "
-            f"{'floor m':>8} {'gyro dph':>9} {'roll_am':>8} {'pitch_am':>8} {'head_am':>8} "
-            f"{'mount_am':>8}")
+            f"{'floor m':>8} {'gyro dph':>9} {'acc mg':>7} {'roll_am':>8} {'pitch_am':>8} "
+            f"{'head_am':>8} {'mount_am':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['scenario']:<10} {r['seed']:>4} {r['filter']:<7} {r['ratio']:>7.2f} "
                      f"{r['final_pos_m']:>9.1f} {r['floor_m']:>8.1f} {r['gyro_err_dph']:>9.3f} "
-                     f"{r['roll_arcmin']:>8.3f} {r['pitch_arcmin']:>8.3f} "
-                     f"{r['heading_arcmin']:>8.3f} {r['mount_err_arcmin']:>8.3f}")
+                     f"{r.get('accel_err_mg', float('nan')):>7.4f} {r['roll_arcmin']:>8.3f} "
+                     f"{r['pitch_arcmin']:>8.3f} {r['heading_arcmin']:>8.3f} "
+                     f"{r['mount_err_arcmin']:>8.3f}")
     lines += ["", "median over seeds (|x| for the errors)",
-              f"{'scenario':<10} {'filter':<7} {'n':>3} {'ratio':>7} {'gyro dph':>9} "
+              f"{'scenario':<10} {'filter':<7} {'n':>3} {'ratio':>7} {'gyro dph':>9} {'acc mg':>7} "
               f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7} {'mount':>7}"]
     for sc in scenarios:
         for f in filters:
@@ -129,7 +131,8 @@ def table(rows: list[dict], scenarios, filters) -> str:
                 return statistics.median(abs(r[key]) for r in rows)
 
             lines.append(f"{sc:<10} {f:<7} {len(sel):>3} {med('ratio'):>7.2f} "
-                         f"{med('gyro_err_dph'):>9.3f} {med('roll_arcmin'):>7.3f} "
+                         f"{med('gyro_err_dph'):>9.3f} {med('accel_err_mg'):>7.4f} "
+                         f"{med('roll_arcmin'):>7.3f} "
                          f"{med('pitch_arcmin'):>7.3f} {med('heading_arcmin'):>7.3f} "
                          f"{med('mount_err_arcmin'):>7.3f}")
     return "\n".join(lines)

@@ -44,7 +44,8 @@ def test_the_mean_of_n_residuals_takes_the_master_covariance_over_n():
     R, src = measurement_noise(p, L, m, np.eye(3), lever, n_mean=5)
     assert src == "messages"
     iv, ia = 0.03, 0.002 * DEG
-    np.testing.assert_allclose(R[L.meas_velocity, L.meas_velocity], (V + lever) / 5 + iv**2 * np.eye(3))
+    np.testing.assert_allclose(R[L.meas_velocity, L.meas_velocity],
+                               (V + lever) / 5 + iv**2 * np.eye(3))
     np.testing.assert_allclose(R[L.meas_attitude, L.meas_attitude], A / 5 + ia**2 * np.eye(3))
 
 

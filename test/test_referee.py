@@ -160,3 +160,7 @@ def test_the_benchs_figures_come_from_the_oracle_floor_and_the_score(aligned):
     row = R.summary(scored, oracle)
     assert row["ratio"] == scored["final"]["pos_error_m"]["total"] / floor
     assert row["heading_arcmin"] == scored["align_end"]["attitude_error_arcmin"]["heading"]
+    a = scored["align_end"]
+    acc = a.get("accel_bias_error_vs_effective_mg") or {**a["accel_bias_error_mg"],
+                                                         "z": a["accel_bias_error_z_mg"]}
+    assert row["accel_err_mg"] == pytest.approx(np.linalg.norm([acc[k] for k in "xyz"]))

@@ -170,7 +170,8 @@ def summary(score_out: Mapping[str, Any], oracle_out: Mapping[str, Any]) -> dict
     with the vertical channel aided, as the aligner holds the height while free inertial),
     ``gyro_err_dph`` (norm of the gyro drift error at align end, deg/h; against the effective
     drift when the scorer gives it) and the attitude errors at align end
-    ``roll/pitch/heading_arcmin`` and ``phi_{E,N,U}_arcmin``."""
+    ``roll/pitch/heading_arcmin`` and ``phi_{E,N,U}_arcmin``, and ``accel_err_mg`` (norm of
+    the accelerometer bias error at align end, mg; against the effective bias when given)."""
     a = score_out["align_end"]
     _, floor = floor_m(oracle_out)
     final = float(score_out["final"]["pos_error_m"]["total"])
@@ -179,6 +180,11 @@ def summary(score_out: Mapping[str, Any], oracle_out: Mapping[str, Any]) -> dict
     out = dict(final_pos_m=final, floor_m=floor, ratio=final / floor if floor > 0 else math.inf,
                floor_aided_m=floor_m(oracle_out, "vertical_aided")[1],
                gyro_err_dph=float(np.linalg.norm([gyro[k] for k in "xyz"])))
+    accel = a.get("accel_bias_error_vs_effective_mg")
+    if accel is None and "accel_bias_error_mg" in a:
+        accel = {**a["accel_bias_error_mg"], "z": a.get("accel_bias_error_z_mg", 0.0)}
+    out["accel_err_mg"] = (float(np.linalg.norm([accel[k] for k in "xyz"])) if accel
+                           else math.nan)
     out.update({f"{k}_arcmin": float(att[k]) for k in ("roll", "pitch", "heading", "phi_E",
                                                        "phi_N", "phi_U")})
     return out
