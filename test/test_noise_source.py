@@ -132,7 +132,8 @@ def _master(att_cov=None, vel_cov=None):
 
 
 def test_measurement_noise_falls_back_to_the_parameters_block_by_block():
-    p = P.validate({})
+    p = P.validate({"installation_velocity_noise_m_s": 0.02,
+                    "installation_attitude_noise_deg": 0.004})
     R_par, src = measurement_noise(p, PAPER12)
     sv, sa = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
     np.testing.assert_array_equal(R_par, np.diag([sv**2, sv**2, sa**2, sa**2, sa**2]))
@@ -364,7 +365,7 @@ def test_master_rate_covariance_enters_the_velocity_through_the_lever_arm():
     assert ErrorStateLoop._lever_arm_cov(SimpleNamespace(_lever_arm_m=np.zeros(3),
                                                          master_gyro_cov=loop.master_gyro_cov),
                                          C_m) is None
-    p = P.validate({})
+    p = P.validate({"installation_velocity_noise_m_s": 0.02})
     R, _ = measurement_noise(p, PAPER12, _master(vel_cov=np.zeros((3, 3)) + 1e-6 * np.eye(3)),
                              np.eye(3), cov)
     iv = p["installation_velocity_noise_m_s"]

@@ -102,16 +102,17 @@
     # messages give them (else the parameters above); parameters: the parameters only.
     # One of: messages | parameters. Live: may change while running.
     noise_source: messages
-    # standard deviation of the installation's own velocity match noise (lever-arm motion,
-    # flexure, vibration), added to the master's velocity covariance from the messages, m/s (the
-    # default: velocity_noise_m_s less a 0.01 m/s master).
+    # standard deviation of the installation's own velocity match noise, the relative motion of
+    # the two IMUs that no state models (a lever arm that flexes, vibration), added to the
+    # master's velocity covariance from the messages and not reduced by master_averaging, m/s
+    # (0: a rigid lever arm; the mounting and, in full21, the flexure are states).
     # Range [0, 100]. Live: may change while running.
-    installation_velocity_noise_m_s: 0.049
-    # standard deviation of the installation's own attitude match noise (flexure, vibration),
-    # added to the master's attitude covariance from the messages, deg (the default:
-    # attitude_noise_deg less a 0.005 deg master).
+    installation_velocity_noise_m_s: 0.0
+    # standard deviation of the installation's own attitude match noise, the relative rotation
+    # that no state models (vibration; flexure without flexure states), added to the master's
+    # attitude covariance from the messages and not reduced by master_averaging, deg.
     # Range [0, 90]. Live: may change while running.
-    installation_attitude_noise_deg: 0.0087
+    installation_attitude_noise_deg: 0.0
     # match the mean of the residuals at every master sample within a filter epoch (the slave
     # navigation read at each master stamp) with the master's covariances from the messages
     # divided by their number: assumes the master's errors white from sample to sample (false

@@ -160,14 +160,17 @@ PARAMETERS: tuple[Param, ...] = (
           "from the slave IMU covariances, each where the messages give them (else the "
           "parameters above); parameters: the parameters only", live=True,
           choices=("messages", "parameters")),
-    Param("installation_velocity_noise_m_s", 0.049, "float", "standard deviation of the "
-          "installation's own velocity match noise (lever-arm motion, flexure, vibration), "
-          "added to the master's velocity covariance from the messages, m/s (the default: "
-          "velocity_noise_m_s less a 0.01 m/s master)", 0.0, 100.0, live=True),
-    Param("installation_attitude_noise_deg", 0.0087, "float", "standard deviation of the "
-          "installation's own attitude match noise (flexure, vibration), added to the "
-          "master's attitude covariance from the messages, deg (the default: "
-          "attitude_noise_deg less a 0.005 deg master)", 0.0, 90.0, live=True),
+    Param("installation_velocity_noise_m_s", 0.0, "float", "standard deviation of the "
+          "installation's own velocity match noise, the relative motion of the two IMUs that "
+          "no state models (a lever arm that flexes, vibration), added to the master's "
+          "velocity covariance from the messages and not reduced by master_averaging, m/s "
+          "(0: a rigid lever arm; the mounting and, in full21, the flexure are states)",
+          0.0, 100.0, live=True),
+    Param("installation_attitude_noise_deg", 0.0, "float", "standard deviation of the "
+          "installation's own attitude match noise, the relative rotation that no state "
+          "models (vibration; flexure without flexure states), added to the master's attitude "
+          "covariance from the messages and not reduced by master_averaging, deg",
+          0.0, 90.0, live=True),
     Param("master_averaging", True, "bool", "match the mean of the residuals at every master "
           "sample within a filter epoch (the slave navigation read at each master stamp) with "
           "the master's covariances from the messages divided by their number: assumes the "
