@@ -332,8 +332,10 @@ def test_mount15_estimates_an_unknown_mounting_where_the_paper_model_is_biased(r
 
 @pytest.mark.parametrize("model", ["mount15", "full15"])
 def test_mount15_open_loop_reaches_the_feedback_estimate(rigid_flight, model):
+    # One master read per epoch: open loop the residual drifts within an epoch, and the mean
+    # over its master samples lags it by half an epoch (align/averaging.py).
     out, e, k = _align(rigid_flight, mounting_rpy_deg=[0.0, 0.0, 0.0], model=model,
-                       correction="open_loop")
+                       correction="open_loop", master_averaging=False)
     mu_true = att.rotvec_from_dcm(rigid_flight.truth.C_mount_flu)
     assert _max(out[k].extra["mounting_rad_flu"][0] - mu_true, ARCMIN) < 0.2
     assert _max(e.attitude_enu[k], ARCMIN) < 0.2
@@ -347,9 +349,11 @@ def test_flex21_tracks_wing_flexure_that_the_paper_model_reads_as_attitude_error
     (which follows the flexure into phi) to a fifth. The split between the mounting and the
     flexure's slow part is hardly observable in 60 s: its error stays within the filter's std."""
     flight = _flight({"flexure": {"sigma_deg": [0.1, 0.05, 0.02]}})
-    # The models alone: an adapted R absorbs part of the flexure in either model.
-    _, paper, k = _align(flight, noise_adaptation="none")
-    out, flex, _ = _align(flight, model=model, noise_adaptation="none")
+    # The models alone: an adapted R absorbs part of the flexure in either model.  One master
+    # read per epoch: the mean over an epoch's master samples lags the flexure by half an
+    # epoch (0.04 s; 0.1 deg at 1 rad/s moves 0.24 arcmin in it; align/averaging.py).
+    _, paper, k = _align(flight, noise_adaptation="none", master_averaging=False)
+    out, flex, _ = _align(flight, model=model, noise_adaptation="none", master_averaging=False)
     t = np.array([o.t for o in out])
     window = (t - t[0] > 20.0) & (t <= out[k].t)
     truth = flight.truth.flexure_flu[np.searchsorted(flight.truth.t, t - 1e-9)]

@@ -13,9 +13,12 @@ Assumptions, both documented with the parameter:
 - the master's errors are white from sample to sample (independent noise per message), so the
   mean of N residuals has the master's covariance over N; the installation noise (flexure,
   vibration: correlated over the epoch) and the parameters' R are not divided;
-- the residuals are read as of the epoch's stamp: their own drift over one epoch (mean lag half
-  the epoch, the error growth f x phi dt, below 1e-4 m/s for 0.1 s) is neglected beside the
-  noise of the mean.
+- the residuals are read as of the epoch's stamp: the mean lags it by half the span of the
+  samples (0.04 s for five at 50 Hz), which is not modelled.  With feedback on a rigid
+  installation the residual's drift over that time (f x phi dt) is far below the noise of the
+  mean; a fast state is not (a flexure of 0.1 deg at 1 rad/s moves 0.24 arcmin in 0.04 s), nor
+  is the drift of an open-loop run: there the mean costs accuracy (test/test_model_options.py
+  runs those cases with one master read per epoch).
 
 For an INS master whose output errors are correlated from sample to sample (Schuler, filter
 smoothing) the division overstates the information: set ``master_averaging`` false there.
