@@ -149,10 +149,8 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
     the master's attitude covariance (rotation about the ENU axes) mapped by ``H_att``
     (d residual / d phi: identity for dcm, the Euler Jacobian otherwise) plus
     ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
-    ``velocity_noise_m_s`` / ``attitude_noise_deg``.  ``n_mean``: the residual is the mean of
-    that many master samples (``master_averaging``, align/averaging.py): the master's and the
-    lever-arm term's covariances are divided by it (white from sample to sample), the
-    installation noise is not."""
+    ``velocity_noise_m_s`` / ``attitude_noise_deg``.  ``n_mean`` master samples averaged
+    (align/averaging.py): the master's and lever-arm covariances over it, not the installation's."""
     R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
     used = []
     if p["noise_source"] == "messages" and m is not None:
@@ -295,10 +293,9 @@ class ErrorStateLoop:
         return s.t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt
 
     def observe_master(self, master: MasterBuffer, gyro_at) -> None:
-        """``master_averaging``, after each :meth:`step` while aligning with the master
-        usable: the residual at every master sample of ``master`` valid since the previous
-        slave stamp (read at :meth:`master_time`; ``gyro_at``: the master rate at a master
-        time, ``Pairing.master_gyro_at``), summed for the epoch (align/averaging.py)."""
+        """After each :meth:`step` (``master_averaging``, align/averaging.py): the residual at
+        every master sample of ``master`` since the previous slave stamp (:meth:`master_time`;
+        ``gyro_at``: ``Pairing.master_gyro_at``), summed for the epoch."""
         avg, sins, d = self.average, self.sins, self.delay_s
         t, q, v = self.t_prev, sins.q, sins.v_enu
         for m in master.within(avg.t_prev + d, t + d):
@@ -379,9 +376,8 @@ class ErrorStateLoop:
         return self._C_mount_flu @ att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
 
     def _reference(self, m: MasterAt, gyro_m_flu: np.ndarray):
-        """(C_m FLU -> ENU, the reference C RFU -> ENU through the mounting, and the slave
-        point's velocity ENU, lat, lon, h over the lever arm) of the master ``m`` with its rate
-        ``gyro_m_flu`` (rad/s)."""
+        """(C_m FLU -> ENU, reference C RFU -> ENU through the mounting, slave point's v ENU,
+        lat, lon, h over the lever arm) of the master ``m`` with its rate ``gyro_m_flu``."""
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         return (C_m_flu, att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu),
                 *slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m))
