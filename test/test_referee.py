@@ -105,7 +105,8 @@ def test_a_referee_flight_aligns_with_only_the_installation_given(aligned):
     if scored["scenario"] == "disturbed" and abs(att["heading"]) >= bound["attitude_arcmin"]:
         # Known regression of the defaults with every master sample and no installation
         # noise: -18.3' on this 30 s flight (one master read per epoch 8.3', the former
-        # installation noise -7.0', the former defaults 2.1'), while the 234 s referee flights
+        # installation noise -7.0', the former defaults 2.1'; -1.7' with init_mounting_std_deg
+        # 0.01: the heading / mounting-yaw split of 30 s), while the 234 s referee flights
         # improve (README, Against an independent referee).  Level, drift and bias still hold.
         pytest.xfail(f"disturbed 30 s flight: heading error {att['heading']:.1f}'")
     assert abs(att["heading"]) < bound["attitude_arcmin"], att
