@@ -33,9 +33,10 @@ from transfer_alignment.nav.sampling import IntervalMeans
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
+from .averaging import MasterAverage
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
 from .noise import measurement_noise, process_noise
-from .sync import MasterAt
+from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
 from .verdict import Verdict
@@ -185,6 +186,8 @@ class ErrorStateLoop:
         #: samples stepped but not yet through the strapdown (t, rate, specific force FLU):
         #: :meth:`step` integrates them in one compiled call when an epoch is due.
         self._unfed: list[tuple] = []
+        #: the residuals of the epoch's master samples (``master_averaging``).
+        self.average = MasterAverage(s.t, self._sins.q, self._sins.v_enu)
         self._slave_means = IntervalMeans(p["slave_imu_sampling"])
         self._instantaneous = p["slave_imu_sampling"] == "instantaneous"
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
@@ -254,6 +257,27 @@ class ErrorStateLoop:
         sa[0], sa[1], sa[2] = sums
         self._accel_n += len(rows)
 
+    def observe_master(self, master: MasterBuffer, gyro_at) -> None:
+        """After each :meth:`step` (``master_averaging``, align/averaging.py): the residual at
+        every master sample of ``master`` since the previous slave stamp (:meth:`master_time`;
+        ``gyro_at``: ``Pairing.master_gyro_at``), summed for the epoch.  The strapdown is read
+        only at slave stamps that a master sample needs (its own or, once master stamps fall
+        between slave stamps, every one), so the samples in between stay batched."""
+        avg, d, t = self.average, self.delay_s, self.t_prev
+        masters = master.within(avg.t_prev + d, t + d)
+        if not masters and not avg.interpolating:
+            avg.skip(t)
+            return
+        sins = self.sins
+        q, v = sins.q, sins.v_enu
+        for m in masters:
+            q_k, v_k = avg.slave_at(m.t - d, t, q, v)
+            gyro = gyro_at(m.t)
+            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
+            avg.add(aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
+                                         ref[2], self.params["attitude_measurement"])[0])
+        avg.advance(t, q, v)
+
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""
         sins = self.sins
@@ -312,6 +336,7 @@ class ErrorStateLoop:
                         math.atan2(-C[0, 1], C[1, 1]), f_enu, rates)
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
+        self.average.restart(t, sins.q, sins.v_enu)
         return out
 
     # ------------------------------------------------------------------ filter
@@ -323,6 +348,13 @@ class ErrorStateLoop:
         """The slave's latest compensated rate in master body axes (FLU, rad/s)."""
         return self._C_mount_flu @ att.rfu_to_flu(np.asarray(self._last_gyro_rfu))
 
+    def _reference(self, m: MasterAt, gyro_m_flu: np.ndarray):
+        """(C_m FLU -> ENU, reference C RFU -> ENU through the mounting, slave point's v ENU,
+        lat, lon, h over the lever arm) of the master ``m`` with its rate ``gyro_m_flu``."""
+        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
+        return (C_m_flu, att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu),
+                *slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m))
+
     def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
         """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
         master rate ``gyro_m`` (FLU rad/s or None: the slave's through the mounting) and the
@@ -330,17 +362,16 @@ class ErrorStateLoop:
         reason) of a failed filter (nothing fed back then), None otherwise."""
         sins = self.sins
         p = self.params
-        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         gyro_m_flu = (np.array(gyro_m) if gyro_m is not None
                       else self._slave_rate_master_flu())
-        v_ref, lat_ref, lon_ref, h_ref = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
-        C_ref_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
+        C_m_flu, C_ref_rfu, v_ref, lat_ref, lon_ref, h_ref = self._reference(m, gyro_m_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).
         L = self.layout
         z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                                     p["attitude_measurement"])
+        z, n_mean = self.average.mean(z) if p["master_averaging"] else (z, 1)
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
-            p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu))
+            p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
                                 else np.diag(np.asarray(m.att_cov_enu, float)).copy())
         if L.extra:

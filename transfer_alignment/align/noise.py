@@ -44,7 +44,8 @@ def _source(used: list) -> str:
 
 
 def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
-                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None):
+                      H_att: np.ndarray | None = None, lever_cov_enu: np.ndarray | None = None,
+                      n_mean: int = 1):
     """(R, source): R of the ``layout``'s measurement rows (velocity residual ENU, m/s, the
     horizontal or all three components; attitude residual, rad, ``phi`` ENU with
     ``attitude_measurement`` dcm) and 'messages', 'parameters' or 'mixed'.
@@ -55,7 +56,8 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
     the master's attitude covariance (rotation about the ENU axes) mapped by ``H_att``
     (d residual / d phi: identity for dcm, the Euler Jacobian otherwise) plus
     ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
-    ``velocity_noise_m_s`` / ``attitude_noise_deg``."""
+    ``velocity_noise_m_s`` / ``attitude_noise_deg``.  ``n_mean`` master samples averaged
+    (align/averaging.py): the master's and lever-arm covariances over it, not the installation's."""
     R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
     used = []
     if p["noise_source"] == "messages" and m is not None:
@@ -63,13 +65,13 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
         nv = rv.stop - rv.start
         if m.vel_cov_enu is not None:
             iv = p["installation_velocity_noise_m_s"]
-            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv] + iv * iv * np.eye(nv)
+            V = np.asarray(m.vel_cov_enu, float)[:nv, :nv]
             if lever_cov_enu is not None:
                 V = V + lever_cov_enu[:nv, :nv]
-            R[rv, rv] = V
+            R[rv, rv] = V / n_mean + iv * iv * np.eye(nv)
         if m.att_cov_enu is not None:
             ia = p["installation_attitude_noise_deg"] * DEG
             H = np.eye(3) if H_att is None else H_att
-            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T + ia * ia * np.eye(3)
+            R[ra, ra] = H @ np.asarray(m.att_cov_enu, float) @ H.T / n_mean + ia * ia * np.eye(3)
         used = [m.vel_cov_enu is not None, m.att_cov_enu is not None]
     return R, _source(used)
