@@ -18,7 +18,11 @@ of validity of its sample.  Publication times are the DDS source timestamps of t
   ``--tick-hz``, not the node's);
 - ``CPU``: the node's user + system time over the flight / wall time, percent of one core;
 - ``lost``: messages the bridges published with stamps before the last estimate's that the
-  node did not receive (its input counters, which come with that estimate's status).
+  node did not receive (its input counters, which come with that estimate's status);
+- ``RSS``: the node's resident set (VmRSS of /proc/<pid>/status, sampled every
+  ``--rss-period`` s): the first sample after ``--rss-warmup`` s of flight, the last, the
+  maximum, and the least-squares slope over the samples after the warm-up, MB per hour (the
+  memory check of a long run: ``--duration 3600``).
 
     python bench/bench_live_graph.py [--duration 60] [--executors single_threaded events]
 """
@@ -44,6 +48,26 @@ def _cpu_s(pid: int) -> float:
     return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
 
 
+def _rss_mb(pid: int) -> float:
+    """Resident set size of a process (VmRSS), MB."""
+    for line in Path(f"/proc/{pid}/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    raise RuntimeError(f"no VmRSS for process {pid}")
+
+
+def rss_summary(t_s: np.ndarray, rss_mb: np.ndarray, warmup_s: float) -> dict:
+    """First (after ``warmup_s``), last and max of the RSS samples ``rss_mb`` at flight times
+    ``t_s``, their least-squares slope (MB per hour) and the last relative to the first (%)."""
+    keep = t_s >= warmup_s
+    t, r = t_s[keep], rss_mb[keep]
+    if len(t) < 2:
+        return {}
+    slope = float(np.polyfit(t, r, 1)[0]) * 3600.0
+    return {"rss_first": float(r[0]), "rss_last": float(r[-1]), "rss_max": float(r.max()),
+            "rss_slope": slope, "rss_change": 100.0 * (r[-1] / r[0] - 1.0)}
+
+
 def _scenario(duration_s: float, folder: Path) -> Path:
     path = folder / "bench_flight.yaml"
     path.write_text(f"extends: short\nname: bench\nduration_s: {duration_s}\n"
@@ -51,8 +75,11 @@ def _scenario(duration_s: float, folder: Path) -> Path:
     return path
 
 
-def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -> dict:
-    """One real-time run of the graph with the alignment node on ``executor``."""
+def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float,
+             rss_period_s: float = 10.0, rss_warmup_s: float = 30.0,
+             startup_s: float = STARTUP_S) -> dict:
+    """One real-time run of the graph with the alignment node on ``executor`` (the RSS
+    sampled every ``rss_period_s``, each sample also on stderr)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -67,7 +94,7 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -
     folder = Path(tempfile.mkdtemp(prefix="bench_live_graph_"))
     scenario = str(_scenario(duration_s, folder))
     flight = load_flight({"scenario": scenario, "seed": -1, "group": 0})
-    start_s = math.ceil(time.time() + STARTUP_S)
+    start_s = math.ceil(time.time() + startup_s)
     bridges = {"publish_clock": False, "follow_clock": False, "start_time_s": float(start_s),
                "wait_for_subscribers": 2, "tick_hz": tick_hz}
     params = sim_graph_params(flight, scenario, -1, 1.0, bridges=bridges,
@@ -83,7 +110,7 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -
     qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
                      reliability=ReliabilityPolicy.RELIABLE)
     published: dict[str, dict[int, int]] = {t: {} for t in (*INPUT_TOPICS, "estimate")}
-    status = []
+    status = [None]  # the latest status (an hour of them would weigh on the recorder)
 
     def stamped(topic):
         def cb(msg, info):
@@ -96,19 +123,26 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -
     mis_topic, mis_type = OUTPUT_TOPICS["misalignment"]
     node.create_subscription(mis_type, mis_topic, stamped("estimate"), qos)
     st_topic, st_type = OUTPUT_TOPICS["status"]
-    node.create_subscription(st_type, st_topic, status.append, qos)
+    node.create_subscription(st_type, st_topic, lambda msg: status.__setitem__(0, msg), qos)
     spin = SingleThreadedExecutor(context=context)
     spin.add_node(node)
     cpu = {}
+    rss: list[tuple[float, float]] = []  # (flight s, MB)
     try:
         graph.start()
         t_first = start_s + 2.0          # past the initialisation of the alignment
         t_end = start_s + duration_s
+        t_rss = start_s
         while time.time() < t_end + 1.0:
             spin.spin_once(timeout_sec=0.05)
             if graph.exited():
                 raise RuntimeError(f"a node ended: {graph.exited()}\n"
                                    + graph.log(next(iter(graph.exited())))[-2000:])
+            if t_rss <= time.time() <= t_end:
+                rss.append((time.time() - start_s, _rss_mb(graph.pid("alignment"))))
+                t_rss += rss_period_s
+                print(f"  t = {rss[-1][0]:7.1f} s  RSS {rss[-1][1]:7.1f} MB", file=sys.stderr,
+                      flush=True)
             if "t0" not in cpu and time.time() >= t_first:
                 cpu["t0"], cpu["c0"] = time.time(), _cpu_s(graph.pid("alignment"))
             if "t1" not in cpu and time.time() >= t_end:
@@ -125,7 +159,7 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -
     ok = trigger > 0
     own_ms = (pub - trigger)[ok] * 1e-6
     late_ms = (trigger - stamps)[ok] * 1e-6
-    values = {kv.key: kv.value for kv in status[-1].values} if status else {}
+    values = {kv.key: kv.value for kv in status[0].values} if status[0] else {}
     # The counters come with the last estimate: the messages stamped before it must all be in.
     t_last = (stamps[-1] - start_s * 1_000_000_000) * 1e-9
     before = {"slave/imu": int(np.sum(flight.slave.t < t_last - 1e-6)),
@@ -137,7 +171,8 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float) -
             "own50": float(np.median(own_ms)), "own99": float(np.percentile(own_ms, 99)),
             "late50": float(np.median(late_ms)), "late99": float(np.percentile(late_ms, 99)),
             "cpu": 100.0 * (cpu["c1"] - cpu["c0"]) / (cpu["t1"] - cpu["t0"]),
-            "lost": lost, "codes": codes, "first_sample_late_s": late_start}
+            "lost": lost, "codes": codes, "first_sample_late_s": late_start,
+            **rss_summary(*np.array(rss).T, rss_warmup_s)}
 
 
 def main(argv=None) -> int:
@@ -146,6 +181,13 @@ def main(argv=None) -> int:
     parser.add_argument("--executors", nargs="+", default=["single_threaded", "events"])
     parser.add_argument("--tick-hz", type=float, default=1000.0,
                         help="the bridges' pacing timer, Hz (their publication granularity)")
+    parser.add_argument("--rss-period", type=float, default=10.0,
+                        help="RSS sampling period, s")
+    parser.add_argument("--rss-warmup", type=float, default=30.0,
+                        help="flight seconds before the first RSS sample of the summary")
+    parser.add_argument("--startup", type=float, default=STARTUP_S,
+                        help="wall seconds between launching the nodes and the scheduled start "
+                             "(the bridges simulate the flight first: raise it for long ones)")
     parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID")
                                                           or os.getpid() % 102))
     args = parser.parse_args(argv)
@@ -154,7 +196,8 @@ def main(argv=None) -> int:
     for executor in args.executors:
         print(f"running the graph for {args.duration:g} s with the {executor} executor ...",
               file=sys.stderr, flush=True)
-        rows.append(run_once(executor, args.duration, args.domain, args.tick_hz))
+        rows.append(run_once(executor, args.duration, args.domain, args.tick_hz,
+                             args.rss_period, args.rss_warmup, args.startup))
     print(f"live graph, 200 Hz slave + 50 Hz master, {args.duration:g} s real time, bridges "
           f"paced at {args.tick_hz:g} Hz; {TARGETS}")
     print(f"{'executor':<16}{'estimates':>10}{'stamp->pub':>12}{'p99':>7}{'input->pub':>12}"
@@ -167,6 +210,13 @@ def main(argv=None) -> int:
         if r["first_sample_late_s"] > 0.05 or any(c != 0 for c in r["codes"].values()):
             print(f"  note: first sample published {r['first_sample_late_s']:.3f} s after its "
                   f"stamp; exit codes {r['codes']}")
+    print(f"node RSS after {args.rss_warmup:g} s, sampled every {args.rss_period:g} s; "
+          f"target: flat (+-10 %) over an hour")
+    print(f"{'executor':<16}{'first MB':>10}{'last MB':>10}{'max MB':>10}{'MB/h':>8}{'change %':>10}")
+    for r in rows:
+        if "rss_first" in r:
+            print(f"{r['executor']:<16}{r['rss_first']:>10.1f}{r['rss_last']:>10.1f}"
+                  f"{r['rss_max']:>10.1f}{r['rss_slope']:>8.1f}{r['rss_change']:>10.1f}")
     print(f"load average during the runs: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 0
 
