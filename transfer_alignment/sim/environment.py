@@ -15,7 +15,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.signal import lfilter
 
 
 # --- rotation vectors, vectorised --------------------------------------------------------------
@@ -68,6 +67,8 @@ def markov_first_order(n: int, dt: float, sigma, tau, rng) -> np.ndarray:
     ``sigma`` (3,) and correlation time ``tau`` (3,) s, on a regular grid of ``dt`` s:
     ``b_k = exp(-dt / tau) b_{k-1} + sigma sqrt(1 - exp(-2 dt / tau)) n_k`` (exact), the first
     sample drawn from the stationary distribution."""
+    from scipy.signal import lfilter  # here: scipy.signal is a second of start-up (align-bag)
+
     sigma = np.broadcast_to(np.asarray(sigma, dtype=float), (3,))
     tau = np.broadcast_to(np.asarray(tau, dtype=float), (3,))
     out = np.zeros((n, 3))
@@ -122,6 +123,8 @@ class Flexure:
 
     @classmethod
     def _realise(cls, sigma, beta, dt, n, rng):
+        from scipy.signal import lfilter  # here: see markov_first_order
+
         Phi = cls.transition(beta, dt)
         P = np.diag([sigma ** 2, (beta * sigma) ** 2])
         Q = P - Phi @ P @ Phi.T
