@@ -24,7 +24,13 @@ of validity of its sample.  Publication times are the DDS source timestamps of t
   maximum, and the least-squares slope over the samples after the warm-up, MB per hour (the
   memory check of a long run: ``--duration 3600``).
 
+With ``--baseline REV`` the alignment node of git revision REV (exported with ``git archive``,
+bench_align_bag.export; the bridges stay the current tree's) runs too, alternating with the
+current one ``--repeats`` times, and the table ends with the medians of each and their
+ratios: the comparison a shared, loaded machine allows.
+
     python bench/bench_live_graph.py [--duration 60] [--executors single_threaded events]
+                                     [--baseline REV] [--repeats 2]
 """
 from __future__ import annotations
 
@@ -77,9 +83,10 @@ def _scenario(duration_s: float, folder: Path) -> Path:
 
 def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float,
              rss_period_s: float = 10.0, rss_warmup_s: float = 30.0,
-             startup_s: float = STARTUP_S) -> dict:
+             startup_s: float = STARTUP_S, tree: Path | None = None) -> dict:
     """One real-time run of the graph with the alignment node on ``executor`` (the RSS
-    sampled every ``rss_period_s``, each sample also on stderr)."""
+    sampled every ``rss_period_s``, each sample also on stderr); ``tree``: the package tree
+    the alignment node runs from (None: the current one)."""
     import rclpy
     from rclpy.executors import SingleThreadedExecutor
     from rclpy.node import Node
@@ -103,7 +110,10 @@ def run_once(executor: str, duration_s: float, domain_id: int, tick_hz: float,
     env["ROS_LOG_DIR"] = str(folder)
     os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                                             "ROS_LOG_DIR", "HOME")})
-    graph = Graph({n: node_command(n, p) for n, p in params.items()}, env, folder)
+    commands = {n: node_command(n, p) for n, p in params.items()}
+    if tree is not None:
+        commands["alignment"] = ["env", f"PYTHONPATH={tree}", *commands["alignment"]]
+    graph = Graph(commands, env, folder)
     context = rclpy.Context()
     rclpy.init(context=context, args=[])
     node = Node("bench_recorder", context=context)
@@ -188,16 +198,29 @@ def main(argv=None) -> int:
     parser.add_argument("--startup", type=float, default=STARTUP_S,
                         help="wall seconds between launching the nodes and the scheduled start "
                              "(the bridges simulate the flight first: raise it for long ones)")
+    parser.add_argument("--baseline", default=None,
+                        help="git revision of a baseline alignment node to compare against")
+    parser.add_argument("--repeats", type=int, default=1,
+                        help="runs of each (current, baseline) per executor")
     parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID")
                                                           or os.getpid() % 102))
     args = parser.parse_args(argv)
     os.environ.setdefault("HOME", "/tmp")
     rows = []
+    trees: dict[str, Path | None] = {"current": None}
+    if args.baseline:
+        from bench_align_bag import export
+
+        trees["baseline"] = export(args.baseline, Path(tempfile.mkdtemp(prefix="bench_base_")))
     for executor in args.executors:
-        print(f"running the graph for {args.duration:g} s with the {executor} executor ...",
-              file=sys.stderr, flush=True)
-        rows.append(run_once(executor, args.duration, args.domain, args.tick_hz,
-                             args.rss_period, args.rss_warmup, args.startup))
+        for k in range(args.repeats):
+            for name, tree in trees.items():
+                label = executor if len(trees) == 1 else f"{executor} {name}"
+                print(f"running the graph for {args.duration:g} s, {label} ...",
+                      file=sys.stderr, flush=True)
+                rows.append({**run_once(executor, args.duration, args.domain, args.tick_hz,
+                                        args.rss_period, args.rss_warmup, args.startup, tree),
+                             "executor": label})
     print(f"live graph, 200 Hz slave + 50 Hz master, {args.duration:g} s real time, bridges "
           f"paced at {args.tick_hz:g} Hz; {TARGETS}")
     print(f"{'executor':<16}{'estimates':>10}{'stamp->pub':>12}{'p99':>7}{'input->pub':>12}"
@@ -210,6 +233,21 @@ def main(argv=None) -> int:
         if r["first_sample_late_s"] > 0.05 or any(c != 0 for c in r["codes"].values()):
             print(f"  note: first sample published {r['first_sample_late_s']:.3f} s after its "
                   f"stamp; exit codes {r['codes']}")
+    if args.baseline:
+        print(f"medians over {args.repeats} runs; baseline {args.baseline}; ratio = baseline / "
+              f"current")
+        keys = ("own50", "own99", "p50", "p99", "cpu")
+        print(f"{'':<24}" + "".join(f"{k:>9}" for k in ("own p50", "own p99", "p50", "p99",
+                                                         "CPU %")))
+        for executor in args.executors:
+            med = {name: {k: float(np.median([r[k] for r in rows
+                                              if r["executor"] == f"{executor} {name}"]))
+                          for k in keys} for name in trees}
+            for name in trees:
+                print(f"{executor + ' ' + name:<24}" + "".join(f"{med[name][k]:9.2f}"
+                                                               for k in keys))
+            print(f"{executor + ' ratio':<24}" + "".join(
+                f"{med['baseline'][k] / med['current'][k]:8.2f}x" for k in keys))
     print(f"node RSS after {args.rss_warmup:g} s, sampled every {args.rss_period:g} s; "
           f"target: flat (+-10 %) over an hour")
     print(f"{'executor':<16}{'first MB':>10}{'last MB':>10}{'max MB':>10}{'MB/h':>8}{'change %':>10}")

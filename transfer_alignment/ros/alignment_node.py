@@ -23,6 +23,8 @@ and the Aligner, and publishes every output of the contract for each aligner out
   (outputs.MOUNTING_TOPICS) at every output.
 - Parameters: the aligner's table plus the node's own, declared with descriptions and ranges,
   validated at start-up; live ones go to ``Aligner.set_params`` (a refusal refuses the change).
+- Messages go in and out as CDR bytes (ros/wire.py): the inputs decoded, the outputs built and
+  encoded as align-bag does it, without rclpy's message objects.
 
     alignment --ros-args --params-file config/alignment.yaml [-p filter:=kf]
 """
@@ -49,6 +51,7 @@ from .outputs import (MODEL_WEIGHTS_TOPIC, MOUNTING_TOPICS, OUTPUT_TOPICS, SHADO
 from .parameters import NodeParameters
 from .qos import SENSOR_DEPTH, input_qos, output_qos
 from .runtime import EXECUTOR_PARAMETER, run_node
+from .wire import CDR_TYPES, WirePublisher, raw_subscription
 
 #: The node's own parameters (beside the aligner's table).
 NODE_PARAMETERS: tuple[Param, ...] = (
@@ -84,31 +87,32 @@ class AlignmentNode(Node):
         self.aligner = SideBySide(self.parameters.aligner_values, shadows)
         self.intake = MessageIntake(self.aligner, v)
         name, hardware_id = status_name(self), v["slave_frame"]
-        self.builder = OutputBuilder(v, name, hardware_id, v["filter"])
+        self.builder = OutputBuilder(v, name, hardware_id, v["filter"], CDR_TYPES)
         self.diagnostics = DiagnosticsPublisher(
             self, name, hardware_id, v["diagnostics_period_s"],
             stale_after_s=v["stale_after_s"] or None)
         qos = output_qos()
-        self._output_pubs = {field: self.create_publisher(kind, topic, qos)
+        #: field -> publish(message) (WirePublisher.publish) of the outputs but the status.
+        self._output_pubs = {field: WirePublisher(self, kind, topic, qos).publish
                              for field, (topic, kind) in OUTPUT_TOPICS.items()
                              if field != "status"}
         self._shadow_pubs = {
-            name: {f: self.create_publisher(kind, topic, qos)
+            name: {f: WirePublisher(self, kind, topic, qos).publish
                    for f, (topic, kind) in shadow_topics(name).items()}
             for name in shadows}
         #: Models with mounting states: the publishers of MOUNTING_TOPICS (empty otherwise).
-        self._mounting_pubs = ({f: self.create_publisher(kind, topic, qos)
+        self._mounting_pubs = ({f: WirePublisher(self, kind, topic, qos).publish
                                 for f, (topic, kind) in MOUNTING_TOPICS.items()}
                                if has_mounting(self.parameters.aligner_values) else {})
         #: ``model: auto``: the publisher of the bank's weights (None otherwise).
-        self._weights_pub = (self.create_publisher(MODEL_WEIGHTS_TOPIC[1], MODEL_WEIGHTS_TOPIC[0],
-                                                   qos)
+        self._weights_pub = (WirePublisher(self, MODEL_WEIGHTS_TOPIC[1], MODEL_WEIGHTS_TOPIC[0],
+                                           qos).publish
                              if self.parameters.aligner_values["model"] == "auto" else None)
         sensor = input_qos(v["input_queue_depth"])
-        self.create_subscription(Imu, SLAVE_IMU, self._on_slave_imu, sensor)
-        self.create_subscription(Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
-        self.create_subscription(NavSatFix, MASTER_FIX, self._on_master_fix, sensor)
-        self.create_subscription(Imu, MASTER_IMU, self._on_master_imu, sensor)
+        raw_subscription(self, Imu, SLAVE_IMU, self._on_slave_imu, sensor)
+        raw_subscription(self, Odometry, MASTER_ODOMETRY, self._on_master_odometry, sensor)
+        raw_subscription(self, NavSatFix, MASTER_FIX, self._on_master_fix, sensor)
+        raw_subscription(self, Imu, MASTER_IMU, self._on_master_imu, sensor)
         self.create_service(Trigger, "alignment/reset", self._on_reset)
         #: aligner outputs published so far.
         self.outputs_published = 0
@@ -120,6 +124,7 @@ class AlignmentNode(Node):
                           clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # ------------------------------------------------------------------ inputs
+    # Each takes a message object (bag/cdr.py's from the subscriptions, or rclpy's).
     def _on_slave_imu(self, msg: Imu) -> None:
         self._arrival[SLAVE_IMU] = time.monotonic()
         outs = self.intake.on_slave_imu(msg)
@@ -160,25 +165,25 @@ class AlignmentNode(Node):
         for out in outs:
             est = self.builder.estimates(out)
             for field in est._fields:
-                pubs[field].publish(getattr(est, field))
+                pubs[field](getattr(est, field))
             self.outputs_published += 1
             odom, fix, st = self.builder.solution(out, self.intake.origin, {
                 **self.intake.values(now_s), "outputs_published": self.outputs_published})
-            pubs["slave_odometry"].publish(odom)
-            pubs["slave_fix"].publish(fix)
+            pubs["slave_odometry"](odom)
+            pubs["slave_fix"](fix)
             mounting = self.builder.mounting(out) if self._mounting_pubs else None
             if mounting is not None:
                 for field, msg in zip(MOUNTING_TOPICS, mounting):
-                    self._mounting_pubs[field].publish(msg)
+                    self._mounting_pubs[field](msg)
             if self._weights_pub is not None and out.model_weights:
-                self._weights_pub.publish(model_weights_msg(out))
+                self._weights_pub(model_weights_msg(out))
             self.diagnostics.update(st)
             self._status_key = (out.state, out.reason)
         for name, shadow_outs in self.aligner.take_shadow_outputs().items():
             for out in shadow_outs:
                 est = self.builder.estimates(out)
                 for field in SHADOW_FIELDS:
-                    self._shadow_pubs[name][field].publish(getattr(est, field))
+                    self._shadow_pubs[name][field](getattr(est, field))
 
     def _on_idle_tick(self) -> None:
         """No output since the last tick: the state status again, with current counters, or
@@ -205,7 +210,7 @@ class AlignmentNode(Node):
             self.diagnostics.name, self.diagnostics.hardware_id, state,
             {"filter": self.builder.filter_name, "reason": reason,
              **self.aligner.diagnostics(), **self.intake.values(now_s),
-             "outputs_published": self.outputs_published}))
+             "outputs_published": self.outputs_published}, CDR_TYPES))
 
     # ------------------------------------------------------------------ control
     def _on_change(self, changes: dict) -> None:

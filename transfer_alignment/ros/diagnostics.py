@@ -21,14 +21,17 @@ import math
 from typing import Any, Mapping
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 
 from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 
+from transfer_alignment.bag import cdr
+
 from .convert import ROS_TYPES, MessageTypes
 from .qos import output_qos
+from .wire import CDR_TYPES, WirePublisher
 
 LEVELS: dict[AlignmentState, bytes] = {
     AlignmentState.WAITING: DiagnosticStatus.STALE,
@@ -177,7 +180,9 @@ class InputCounters:
 
 class DiagnosticsPublisher:
     """Publishes each status given to :meth:`update` on ``status_topic`` at once and the latest
-    one as a DiagnosticArray on ``/diagnostics`` every ``period_s`` (node clock).
+    one as a DiagnosticArray on ``/diagnostics`` every ``period_s`` (node clock), as CDR bytes
+    (ros/wire.py: the statuses may be rclpy's messages or bag/cdr.py's objects; the ones built
+    here are the latter).
 
     Until the first update the status is WAITING.  With ``stale_after_s``, a status not updated
     for that long (node clock) goes out as WAITING / STALE with the reason "no update for ...".
@@ -189,10 +194,10 @@ class DiagnosticsPublisher:
         self.name = name
         self.hardware_id = hardware_id
         self.stale_after_s = stale_after_s
-        self._status_pub = node.create_publisher(DiagnosticStatus, status_topic, output_qos())
-        self._array_pub = node.create_publisher(DiagnosticArray, "/diagnostics", output_qos())
+        self._status_pub = WirePublisher(node, DiagnosticStatus, status_topic, output_qos())
+        self._array_pub = WirePublisher(node, DiagnosticArray, "/diagnostics", output_qos())
         self.latest = status(name, hardware_id, AlignmentState.WAITING,
-                             {"reason": "no alignment output yet"})
+                             {"reason": "no alignment output yet"}, CDR_TYPES)
         self._updated = node.get_clock().now()
         self._timer = node.create_timer(period_s, self.publish_array)
 
@@ -209,18 +214,18 @@ class DiagnosticsPublisher:
         if self.stale_after_s is None or age <= self.stale_after_s:
             return self.latest
         values = [kv for kv in self.latest.values if kv.key != "reason"]
-        values.insert(0, KeyValue(key="reason", value=f"no update for {age:.1f} s"))
-        return DiagnosticStatus(level=LEVELS[AlignmentState.WAITING], name=self.name,
-                                message=AlignmentState.WAITING.value,
-                                hardware_id=self.hardware_id, values=values)
+        values.insert(0, CDR_TYPES.KeyValue("reason", f"no update for {age:.1f} s"))
+        return CDR_TYPES.DiagnosticStatus(level=LEVELS[AlignmentState.WAITING], name=self.name,
+                                          message=AlignmentState.WAITING.value,
+                                          hardware_id=self.hardware_id, values=values)
 
     def publish_array(self) -> None:
         """Publish :meth:`current` as a DiagnosticArray stamped with the node clock."""
-        msg = DiagnosticArray(status=[self.current()])
-        msg.header.stamp = self._node.get_clock().now().to_msg()
-        self._array_pub.publish(msg)
+        sec, nanosec = self._node.get_clock().now().seconds_nanoseconds()
+        self._array_pub.publish(cdr.DiagnosticArray(cdr.Header(cdr.Time(sec, nanosec)),
+                                                    [self.current()]))
 
     def destroy(self) -> None:
         self._node.destroy_timer(self._timer)
-        self._node.destroy_publisher(self._status_pub)
-        self._node.destroy_publisher(self._array_pub)
+        self._node.destroy_publisher(self._status_pub.publisher)
+        self._node.destroy_publisher(self._array_pub.publisher)
