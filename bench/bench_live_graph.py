@@ -16,7 +16,8 @@ of validity of its sample.  Publication times are the DDS source timestamps of t
   own share (one transport hop in, intake, aligner epoch, building and publishing);
 - ``stamp->input``: the later input's publication minus the stamp (the bridges' pacing at
   ``--tick-hz``, not the node's);
-- ``CPU``: the node's user + system time over the flight / wall time, percent of one core;
+- ``CPU``: the node's CPU time (all threads, the scheduler's account) over the flight / wall
+  time, percent of one core;
 - ``lost``: messages the bridges published with stamps before the last estimate's that the
   node did not receive (its input counters, which come with that estimate's status);
 - ``RSS``: the node's resident set (VmRSS of /proc/<pid>/status, sampled every
@@ -49,9 +50,16 @@ STARTUP_S = 15.0  # wall seconds between launching the nodes and the scheduled s
 
 
 def _cpu_s(pid: int) -> float:
-    """User + system CPU time of a process, s."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    """CPU time of a process (all its threads), s: the scheduler's account of the time on a
+    CPU (/proc/<pid>/task/*/schedstat, ns), which unlike the tick-sampled user + system time
+    of /proc/<pid>/stat counts short wake-ups exactly."""
+    total = 0
+    for task in Path(f"/proc/{pid}/task").iterdir():
+        try:
+            total += int((task / "schedstat").read_text().split()[0])
+        except OSError:           # a thread that has just ended
+            pass
+    return total * 1e-9
 
 
 def _rss_mb(pid: int) -> float:

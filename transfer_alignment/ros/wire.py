@@ -40,11 +40,17 @@ class _RclpyDeserializer:
         return deserialize_message(raw, self._kind)
 
 
+def decoder(kind: type) -> Callable[[bytes], Any]:
+    """CDR bytes of rclpy message class ``kind`` -> a message object: bag/cdr.py's for the
+    input types in little-endian CDR, rclpy's otherwise."""
+    return cdr.decoder(type_string(kind), _RclpyDeserializer(kind))
+
+
 def raw_subscription(node: Node, kind: type, topic: str, callback: Callable[[Any], None],
                      qos: QoSProfile):
     """A subscription of ``node`` to ``topic`` (rclpy message class ``kind``) that takes the
-    CDR bytes; ``callback`` gets the decoded message object."""
-    decode = cdr.decoder(type_string(kind), _RclpyDeserializer(kind))
+    CDR bytes; ``callback`` gets the :func:`decoder` object."""
+    decode = decoder(kind)
     return node.create_subscription(kind, topic, lambda raw: callback(decode(raw)), qos,
                                     raw=True)
 
