@@ -9,8 +9,8 @@ The bridges are wall-clock paced from one scheduled start (as bench_live_graph.p
 stamp is the wall-clock time of validity of its sample.  Per alignment node: ``lost``, the
 input messages the bridges published with stamps before the node's last estimate that its
 intake did not count (its status' input counters); ``lag p99``, the estimate's publication
-(DDS source timestamp) minus its slave stamp; ``CPU``, user + system time of the node over
-the flight, percent of one core.  A node keeps up when it lost nothing and published every
+(DDS source timestamp) minus its slave stamp; ``CPU``, the node's CPU time over the flight
+(bench_live_graph._cpu_s), percent of one core.  A node keeps up when it lost nothing and published every
 epoch (one estimate per 0.1 s of flight).
 
     python bench/bench_load.py [--duration 20] [--nodes 1 2 4 6 8] [--slave-hz 1000]

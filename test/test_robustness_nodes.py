@@ -37,6 +37,11 @@ def _between(t0_s: float, t1_s: float, messages=MESSAGES):
     return [(tp, m) for tp, m in messages if lo < C.stamp_to_ns(m.header.stamp) <= hi]
 
 
+def _pairs(status) -> list[tuple[str, str]]:
+    """The key/values of a status (rclpy's message or the node's bag/cdr.py object)."""
+    return [(kv.key, kv.value) for kv in status.values]
+
+
 class Rig:
     """The node under test, its executor, DDS publishers of the four inputs and a listener of
     its status topic."""
@@ -75,8 +80,8 @@ class Rig:
 
     def status(self) -> tuple[str, dict]:
         """(state word, key/values) of the node's latest status as received on the topic."""
-        assert self.spin(lambda: self.statuses and self.statuses[-1].values
-                         == self.node.diagnostics.latest.values)
+        assert self.spin(lambda: self.statuses and _pairs(self.statuses[-1])
+                         == _pairs(self.node.diagnostics.latest))
         st = self.statuses[-1]
         return st.message, {kv.key: kv.value for kv in st.values}
 

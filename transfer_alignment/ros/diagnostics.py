@@ -194,8 +194,10 @@ class DiagnosticsPublisher:
         self.name = name
         self.hardware_id = hardware_id
         self.stale_after_s = stale_after_s
-        self._status_pub = WirePublisher(node, DiagnosticStatus, status_topic, output_qos())
-        self._array_pub = WirePublisher(node, DiagnosticArray, "/diagnostics", output_qos())
+        wires = (WirePublisher(node, DiagnosticStatus, status_topic, output_qos()),
+                 WirePublisher(node, DiagnosticArray, "/diagnostics", output_qos()))
+        self._status_pub, self._array_pub = (w.publisher for w in wires)
+        self._publish_status, self._publish_array = (w.publish for w in wires)
         self.latest = status(name, hardware_id, AlignmentState.WAITING,
                              {"reason": "no alignment output yet"}, CDR_TYPES)
         self._updated = node.get_clock().now()
@@ -205,7 +207,7 @@ class DiagnosticsPublisher:
         """Publish ``st`` on the status topic; it is the array's content from now on."""
         self.latest = st
         self._updated = self._node.get_clock().now()
-        self._status_pub.publish(st)
+        self._publish_status(st)
 
     def current(self) -> DiagnosticStatus:
         """The status the array carries now (the latest, or STALE when it is too old)."""
@@ -222,10 +224,10 @@ class DiagnosticsPublisher:
     def publish_array(self) -> None:
         """Publish :meth:`current` as a DiagnosticArray stamped with the node clock."""
         sec, nanosec = self._node.get_clock().now().seconds_nanoseconds()
-        self._array_pub.publish(cdr.DiagnosticArray(cdr.Header(cdr.Time(sec, nanosec)),
-                                                    [self.current()]))
+        self._publish_array(cdr.DiagnosticArray(cdr.Header(cdr.Time(sec, nanosec)),
+                                                [self.current()]))
 
     def destroy(self) -> None:
         self._node.destroy_timer(self._timer)
-        self._node.destroy_publisher(self._status_pub.publisher)
-        self._node.destroy_publisher(self._array_pub.publisher)
+        self._node.destroy_publisher(self._status_pub)
+        self._node.destroy_publisher(self._array_pub)
