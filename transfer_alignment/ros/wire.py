@@ -7,10 +7,10 @@ as align-bag's (bag/cdr.py).
 - Outputs: messages built as bag/cdr.py's objects (:data:`CDR_TYPES`, the convert.py builders'
   ``types``) and published as the bytes of ``cdr.encoder`` (which also encodes rclpy messages).
 
-Measured here: rclpy's take of an Imu / Odometry / NavSatFix (its C conversion, then one
-Python object per nested message) costs 4x / 7x / 9x the fast decoder (45 / 90 / 35 us on a
-loaded machine); a status of 50 key/values built and published through rclpy 2x the bytes
-path.  bench/bench_live_graph.py gives the node's share of a core.
+Measured here, in isolation: rclpy's take of an Imu / Odometry 67 / 116 us against 12 / 14 us
+for the raw take and the fast decoder (a loaded machine), a status of 50 key/values built and
+published through rclpy twice the bytes path, an epoch's 10 output messages 1.15 -> 0.62 ms;
+in the live graph the node's CPU did not change measurably (README, Speed).
 """
 from __future__ import annotations
 
