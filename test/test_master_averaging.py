@@ -81,7 +81,7 @@ def _at_rest(offset_s: float, epochs: int, sv: float, sa_rad: float, seed: int =
             master_until(t + 0.02)
             loop.step(ImuSample(t, gyro, accel))
             loop.observe_master(buf, lambda t_m: None)
-        z, n = loop.average.mean(None)
+        z, n = loop.averaged_residual(None)
         means.append(z)
         counts.append(n)
         loop.average.restart(t, loop.sins.q, loop.sins.v_enu)

@@ -44,9 +44,8 @@ class MasterAverage:
         """A new epoch from the slave navigation at stamp ``t`` (s; after the feedback):
         quaternion xyzw RFU -> ENU, velocity ENU m/s."""
         self._prev = (t, q_rfu_enu, v_enu)
-        self._sum: np.ndarray | None = None
-        #: number of residuals summed in this epoch.
-        self.n = 0
+        #: (master sample, slave quaternion, slave velocity at its time) of this epoch.
+        self.held: list[tuple] = []
 
     @property
     def t_prev(self) -> float:
@@ -65,10 +64,10 @@ class MasterAverage:
         u = max((t_k - t0) / (t - t0), 0.0)
         return slerp(q0, q, u), (1.0 - u) * v0 + u * v
 
-    def add(self, z: np.ndarray) -> None:
-        """One master sample's residual (the layout's measurement rows)."""
-        self._sum = z.copy() if self._sum is None else self._sum + z
-        self.n += 1
+    def hold(self, m, q: np.ndarray, v: np.ndarray) -> None:
+        """A master sample ``m`` of this epoch with the slave navigation at its time (the
+        residual is formed at the epoch, when the master rates of its stamps have come)."""
+        self.held.append((m, q, v))
 
     def skip(self, t: float) -> None:
         """Slave stamp ``t`` passed with no master sample and its navigation not read: a master
@@ -79,9 +78,3 @@ class MasterAverage:
     def advance(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """The slave navigation at stamp ``t`` becomes the previous one."""
         self._prev = (t, q, v)
-
-    def mean(self, z_epoch: np.ndarray) -> tuple[np.ndarray, int]:
-        """(the mean residual, N) of this epoch; (``z_epoch``, 1) when none was summed."""
-        if self.n == 0:
-            return z_epoch, 1
-        return self._sum / self.n, self.n

@@ -188,6 +188,7 @@ class ErrorStateLoop:
         self._unfed: list[tuple] = []
         #: the residuals of the epoch's master samples (``master_averaging``).
         self.average = MasterAverage(s.t, self._sins.q, self._sins.v_enu)
+        self._gyro_at = None
         self._slave_means = IntervalMeans(p["slave_imu_sampling"])
         self._instantaneous = p["slave_imu_sampling"] == "instantaneous"
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
@@ -258,12 +259,10 @@ class ErrorStateLoop:
         self._accel_n += len(rows)
 
     def observe_master(self, master: MasterBuffer, gyro_at) -> None:
-        """After each :meth:`step` (``master_averaging``, align/averaging.py): the residual at
-        every master sample of ``master`` since the previous slave stamp (:meth:`master_time`;
-        ``gyro_at``: ``Pairing.master_gyro_at``), summed for the epoch.  The strapdown is read
-        only at slave stamps that a master sample needs (its own or, once master stamps fall
-        between slave stamps, every one), so the samples in between stay batched."""
+        """After each :meth:`step` (``master_averaging``, align/averaging.py): the master
+        samples since the last slave stamp held with the slave navigation at their time."""
         avg, d, t = self.average, self.delay_s, self.t_prev
+        self._gyro_at = gyro_at
         masters = master.within(avg.t_prev + d, t + d)
         if not masters and not avg.interpolating:
             avg.skip(t)
@@ -271,12 +270,23 @@ class ErrorStateLoop:
         sins = self.sins
         q, v = sins.q, sins.v_enu
         for m in masters:
-            q_k, v_k = avg.slave_at(m.t - d, t, q, v)
-            gyro = gyro_at(m.t)
-            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
-            avg.add(aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
-                                         ref[2], self.params["attitude_measurement"])[0])
+            avg.hold(m, *avg.slave_at(m.t - d, t, q, v))
         avg.advance(t, q, v)
+
+    def averaged_residual(self, z: np.ndarray) -> tuple[np.ndarray, int]:
+        """(mean residual of the epoch's held master samples, their number), each formed now
+        with the master rate at its stamp, come by the epoch whenever master/imu arrives;
+        (``z``, 1) when none is held."""
+        held = self.average.held
+        if not held:
+            return z, 1
+        total, how = 0.0, self.params["attitude_measurement"]
+        for m, q_k, v_k in held:
+            gyro = self._gyro_at(m.t)
+            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
+            total += aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
+                                          ref[2], how)[0]
+        return total / len(held), len(held)
 
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""
@@ -369,7 +379,7 @@ class ErrorStateLoop:
         L = self.layout
         z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
                                     p["attitude_measurement"])
-        z, n_mean = self.average.mean(z) if p["master_averaging"] else (z, 1)
+        z, n_mean = self.averaged_residual(z) if p["master_averaging"] else (z, 1)
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
             p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
