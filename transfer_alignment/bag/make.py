@@ -24,6 +24,8 @@ from pathlib import Path
 
 import numpy as np
 
+from transfer_alignment.nav.track import NavTrack
+
 from .io import BagError, BagWriter, prepare_output
 
 #: Truth sidecar and params file inside a bag directory written by make_bag.
@@ -46,22 +48,15 @@ INPUT_TYPES = {
 
 
 @dataclass
-class BagTruth:
+class BagTruth(NavTrack):
     """The truth sidecar of a simulated bag (FLU body, ENU, SI units), shaped like the
-    simulator's Truth (sim/flight.py NavTrack) for eval.metrics: slave ``t`` (N,) s (bag time
-    base), ``q_flu_enu``, ``v_enu``, ``lat``, ``lon``, ``h``; constant ``gyro_bias_flu``
+    simulator's Truth for eval.metrics: the slave at its stamps ``t`` (N,) s (bag time
+    base; nav/track.py NavTrack); constant ``gyro_bias_flu``
     (rad/s) and ``accel_bias_flu`` (m/s^2); ``lever_arm_m``, ``mounting_rpy_rad``,
     ``master_latency_s``, ``align_duration_s``; the ``scenario`` mapping, ``seed`` and
     ``start_time_ns``; what the IMU samples are (``slave_imu_output``, ``master_imu_output``,
-    from the scenario).  Not a subclass of NavTrack: reading a bag's truth (align-bag) must not
-    import the simulator (scipy.signal, over a second of start-up)."""
+    from the scenario)."""
 
-    t: np.ndarray
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: np.ndarray
-    lon: np.ndarray
-    h: np.ndarray
     gyro_bias_flu: np.ndarray
     accel_bias_flu: np.ndarray
     lever_arm_m: np.ndarray

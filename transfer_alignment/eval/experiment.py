@@ -35,8 +35,8 @@ from transfer_alignment.align.types import AlignmentState
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.nav.strapdown import Strapdown
+from transfer_alignment.nav.track import NavTrack
 from transfer_alignment.sim import load_scenario, simulate
-from transfer_alignment.sim.scenario import NavTrack
 
 from . import metrics, published, run, tables
 

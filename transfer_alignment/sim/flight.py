@@ -9,6 +9,7 @@ from typing import Iterator
 import numpy as np
 
 from transfer_alignment.align.types import ImuSample, MasterNavSample
+from transfer_alignment.nav.track import NavTrack
 from transfer_alignment.sim import imu
 
 
@@ -21,19 +22,6 @@ class SlaveImu:
     t: np.ndarray
     gyro_flu: np.ndarray
     accel_flu: np.ndarray
-
-
-@dataclass
-class NavTrack:
-    """A navigation solution at times ``t`` (M,) s: ``q_flu_enu`` (M, 4) xyzw FLU body -> ENU,
-    ``v_enu`` (M, 3) m/s, ``lat``, ``lon`` (M,) rad, ``h`` (M,) m."""
-
-    t: np.ndarray
-    q_flu_enu: np.ndarray
-    v_enu: np.ndarray
-    lat: np.ndarray
-    lon: np.ndarray
-    h: np.ndarray
 
 
 @dataclass
