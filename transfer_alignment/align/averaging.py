@@ -4,9 +4,10 @@ sample within it, instead of the one master read at the epoch's stamp.
 A 10 Hz update against a 50 Hz master otherwise uses one master sample in five.  Here the
 slave navigation is read at each master sample's time of validity t_k within the epoch
 (t_prev, t] (interpolated between the bracketing slave stamps: velocity linearly, attitude by
-slerp; exact when the stamps coincide), the residual z_k formed as at the epoch
-(:meth:`~.loop.ErrorStateLoop.residual`: lever arm with the master rate at t_k, mounting), and
-the update uses their mean with the master's covariances divided by their number N.
+slerp; exact when the stamps coincide) and held; at the epoch each residual z_k is formed as
+the epoch's own (:meth:`~.loop.ErrorStateLoop.averaged_residual`: lever arm with the master
+rate at t_k, mounting), and the update uses their mean with the master's covariances divided
+by their number N.
 
 Assumptions, both documented with the parameter:
 
