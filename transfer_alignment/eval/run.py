@@ -10,6 +10,7 @@ import numpy as np
 from transfer_alignment.align import params as P
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
+from transfer_alignment.overrides import load_yaml
 
 from . import metrics
 
@@ -23,10 +24,8 @@ def load_params(params_file: str | None, overrides: dict) -> dict:
     ``<node>: ros__parameters:`` or a flat mapping), then ``overrides``; validated."""
     values: dict = {}
     if params_file:
-        import yaml
-
         with open(params_file, encoding="utf-8") as f:
-            doc = yaml.safe_load(f) or {}
+            doc = load_yaml(f) or {}
         for section in doc.values() if all(isinstance(v, dict) for v in doc.values()) else [doc]:
             values.update(section.get("ros__parameters", section))
         names = {p.name for p in P.PARAMETERS}

@@ -35,6 +35,7 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 
 from transfer_alignment.align.params import PARAMETERS, Param, ParameterError, validate
+from transfer_alignment.overrides import load_yaml
 
 #: Parameters every rclpy node declares or reads itself; never reported as unknown.
 ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
@@ -231,7 +232,7 @@ def read_params_file(path: str | Path, node_name: str | None = None) -> dict[str
     e.g. '/alignment'; None: only the '/**' sections), merged in file order (later wins),
     nested names joined with '.'.  Values are as written (validate them with
     align.params.validate); ValueError for a file not in the params-file format."""
-    data = yaml.safe_load(Path(path).read_text()) or {}
+    data = load_yaml(Path(path).read_text()) or {}
     if not isinstance(data, dict):
         raise ValueError(f"{path}: not a ROS 2 params file (expected '<node>: ros__parameters:')")
     out: dict[str, Any] = {}

@@ -21,13 +21,13 @@ from pathlib import Path
 from typing import Any, Iterator
 
 import numpy as np
-import yaml
 from scipy.spatial.transform import Rotation
 
 from transfer_alignment.nav.attitude import P_FLU_RFU, P_RFU_FLU, dcm_from_rotvec
 from transfer_alignment.nav.attitude import flu_to_rfu as _rfu
 from transfer_alignment.nav.attitude import rfu_to_flu as _flu
 from transfer_alignment.nav.strapdown import Strapdown
+from transfer_alignment.overrides import load_yaml
 from transfer_alignment.sim import environment as env
 from transfer_alignment.sim import imu
 from transfer_alignment.sim import trajectory as traj
@@ -318,7 +318,7 @@ def _read(path: Path, seen: tuple = ()) -> dict:
     if path in seen:
         raise ValueError(f"scenario field 'extends' forms a cycle through {str(path)!r}")
     with open(path, encoding="utf-8") as fh:
-        raw = yaml.safe_load(fh) or {}
+        raw = load_yaml(fh) or {}
     if not isinstance(raw, dict):
         raise ValueError(f"scenario file {str(path)!r} must hold a mapping")
     parent = raw.pop("extends", None)
