@@ -43,7 +43,7 @@ from transfer_alignment.eval import referee as R
 
 COLUMNS = ("scenario", "seed", "filter", "ratio", "final_pos_m", "floor_m", "floor_aided_m",
            "gyro_err_dph", "accel_err_mg", "roll_arcmin", "pitch_arcmin", "heading_arcmin",
-           "mount_err_arcmin")
+           "mount_err_arcmin", "xi_min", "xi_p05", "xi_p95", "xi_max")
 
 #: The first entropy word of the mounting draws (``--mount-deg-max``), the seed the second.
 MOUNT_STREAM = 0x6D6F756E
@@ -67,20 +67,32 @@ def prepare(cache: str, scenario: str, seed: int, mount_deg: list[float] | None 
     return str(flight)
 
 
-def mounting_error_arcmin(output_bag: Path, truth: dict) -> float:
-    """Norm of the rotation between the last ``alignment/mounting`` estimate at or before align
-    end and the flight's slave-to-master mounting, arcmin (nan without the topic)."""
-    ts, end, last = io.typestore(), truth["align_end_stamp_ns"], None
+def align_end_readings(output_bag: Path, truth: dict) -> dict:
+    """From the output bag, up to align end: ``mount_err_arcmin``, the norm of the rotation
+    between the last ``alignment/mounting`` estimate and the flight's slave-to-master mounting
+    (nan without the topic), and ``xi_min``, ``xi_max``, ``xi_p05``, ``xi_p95`` of the
+    ``alignment/xi`` values (nan without any)."""
+    ts, end, last, xi = io.typestore(), truth["align_end_stamp_ns"], None, []
     with io.open_bag(output_bag) as reader:
         types = io.topic_types(reader)
-        for topic, log_ns, raw in io.messages(reader, ["/alignment/mounting"]):
-            if log_ns <= end:
-                last = ts.deserialize_cdr(raw, types[topic]).vector
-    if last is None:
-        return float("nan")
-    err = (Rotation.from_quat(truth["mount"]["quat_slave_to_master_xyzw"]).inv()
-           * Rotation.from_rotvec([last.x, last.y, last.z])).magnitude()
-    return float(np.degrees(err) * 60.0)
+        for topic, log_ns, raw in io.messages(reader, ["/alignment/mounting", "/alignment/xi"]):
+            if log_ns > end:
+                continue
+            msg = ts.deserialize_cdr(raw, types[topic])
+            if topic == "/alignment/xi":
+                xi.append(msg.data)
+            else:
+                last = msg.vector
+    xi = np.array(xi, dtype=float)
+    xi = xi[np.isfinite(xi)]
+    out = dict(zip(("xi_min", "xi_p05", "xi_p95", "xi_max"),
+                   np.percentile(xi, [0, 5, 95, 100]) if xi.size else [float("nan")] * 4))
+    out["mount_err_arcmin"] = float("nan")
+    if last is not None:
+        err = (Rotation.from_quat(truth["mount"]["quat_slave_to_master_xyzw"]).inv()
+               * Rotation.from_rotvec([last.x, last.y, last.z])).magnitude()
+        out["mount_err_arcmin"] = float(np.degrees(err) * 60.0)
+    return {k: float(v) for k, v in out.items()}
 
 
 def run_one(flight: str, filter_name: str, overrides: dict, work: str,
@@ -97,30 +109,41 @@ def run_one(flight: str, filter_name: str, overrides: dict, work: str,
     try:
         R.align(Path(flight), out, params)
         scored = R.score(Path(flight), out)
-        mount_err = mounting_error_arcmin(out, truth)
+        readings = align_end_readings(out, truth)
     finally:
         shutil.rmtree(out, ignore_errors=True)
     row = R.summary(scored, R.oracle(Path(flight)))
     row.update(scenario=truth["config"]["scenario"], seed=int(truth["config"]["seed"]),
-               filter=filter_name, mount_err_arcmin=mount_err)
+               filter=filter_name, **readings)
     return row
+
+
+def xi_spread(r: dict, lo: str = "xi_min", hi: str = "xi_max") -> float:
+    """The factor by which xi moved over the alignment (``hi`` / ``lo`` of row ``r``)."""
+    return r.get(hi, float("nan")) / r.get(lo, float("nan"))
+
+
+def xi_span(r: dict) -> str:
+    """'min-max (ratio)' and the 5-95 % ratio of xi over the alignment, for the table."""
+    return (f"{r.get('xi_min', float('nan')):>9.3g}-{r.get('xi_max', float('nan')):<8.3g}"
+            f"({xi_spread(r):>5.3g}) {xi_spread(r, 'xi_p05', 'xi_p95'):>8.3g}")
 
 
 def table(rows: list[dict], scenarios, filters) -> str:
     """The per-flight rows and the medians per scenario and filter, as text."""
     head = (f"{'scenario':<10} {'seed':>4} {'filter':<7} {'ratio':>7} {'10-min m':>9} "
             f"{'floor m':>8} {'gyro dph':>9} {'acc mg':>7} {'roll_am':>8} {'pitch_am':>8} "
-            f"{'head_am':>8} {'mount_am':>8}")
+            f"{'head_am':>8} {'mount_am':>8} {'xi min-max (ratio)':>24} {'xi 5-95 %':>8}")
     lines = [head, "-" * len(head)]
     for r in rows:
         lines.append(f"{r['scenario']:<10} {r['seed']:>4} {r['filter']:<7} {r['ratio']:>7.2f} "
                      f"{r['final_pos_m']:>9.1f} {r['floor_m']:>8.1f} {r['gyro_err_dph']:>9.3f} "
                      f"{r.get('accel_err_mg', float('nan')):>7.4f} {r['roll_arcmin']:>8.3f} "
                      f"{r['pitch_arcmin']:>8.3f} {r['heading_arcmin']:>8.3f} "
-                     f"{r['mount_err_arcmin']:>8.3f}")
+                     f"{r['mount_err_arcmin']:>8.3f} {xi_span(r)}")
     lines += ["", "median over seeds (|x| for the errors)",
               f"{'scenario':<10} {'filter':<7} {'n':>3} {'ratio':>7} {'gyro dph':>9} {'acc mg':>7} "
-              f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7} {'mount':>7}"]
+              f"{'|roll|':>7} {'|pitch|':>7} {'|head|':>7} {'mount':>7} {'least xi ratio':>14}"]
     for sc in scenarios:
         for f in filters:
             sel = [r for r in rows if r["scenario"] == sc and r["filter"] == f]
@@ -134,7 +157,18 @@ def table(rows: list[dict], scenarios, filters) -> str:
                          f"{med('gyro_err_dph'):>9.3f} {med('accel_err_mg'):>7.4f} "
                          f"{med('roll_arcmin'):>7.3f} "
                          f"{med('pitch_arcmin'):>7.3f} {med('heading_arcmin'):>7.3f} "
-                         f"{med('mount_err_arcmin'):>7.3f}")
+                         f"{med('mount_err_arcmin'):>7.3f} "
+                         f"{min(xi_spread(r) for r in sel):>14.3g}")
+    pairs = [(sc, f) for sc in scenarios for f in filters if f != "kf" and "kf" in filters]
+    for sc, f in pairs:
+        kf = {r["seed"]: r["final_pos_m"] for r in rows if r["scenario"] == sc
+              and r["filter"] == "kf"}
+        q = [r["final_pos_m"] / kf[r["seed"]] for r in rows if r["scenario"] == sc
+             and r["filter"] == f and r["seed"] in kf]
+        if q:
+            lines.append(f"{sc}: 10-min error {f} / kf, median over {len(q)} flights "
+                         f"{statistics.median(q):.2f} (per flight "
+                         + ", ".join(f"{v:.2f}" for v in q) + ")")
     return "\n".join(lines)
 
 
