@@ -65,11 +65,13 @@
     # white-equivalent variance, (1 + rho) / (1 - rho), rho <= 0.9.
     # Fixed after start-up.
     noise_colour: false
-    # L of the H-infinity cost: identity on the SI states (the paper's L = I), engineering (L =
-    # I on m, m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial
-    # standard deviations; position out of both) or sensor_std (only the sensor and installation
-    # states, normalised).
-    # One of: identity | engineering | initial_std | sensor_std. Fixed after start-up.
+    # L of the H-infinity cost: identity on the SI states (the paper's L = I), navigation
+    # (identity on the 12 core states, 0 on the installation states), engineering (L = I on m,
+    # m/s, arcmin, mg, deg/h) or initial_std (states normalised by their initial standard
+    # deviations; position out of both) or sensor_std (only the sensor and installation states,
+    # normalised).
+    # One of: identity | navigation | engineering | initial_std | sensor_std. Fixed after
+    # start-up.
     hinf_weighting: identity
     # measurement update rate, Hz (at most the slave rate).
     # Range [0.01, 1000]. Live: may change while running.

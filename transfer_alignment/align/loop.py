@@ -493,19 +493,19 @@ class ErrorStateLoop:
                 **adaptation_kwargs(p)}
 
     def _hinf_weights(self) -> np.ndarray:
-        """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``).
-
-        'identity' is the paper's L = I on the SI states (1/S in filter units). 'engineering'
-        and 'initial_std' weight velocity, attitude and biases (by 1 in m/s, arcmin, mg, deg/h,
-        or by 1/initial std) and give the position errors weight 0: velocity plus attitude
-        matching does not observe position, whose P grows without bound and would otherwise
-        own lambda_max in Eq. 51 and break condition (33) for any fixed xi. 'sensor_std'
-        weights only the sensor and installation states (gyro drift, accelerometer bias and
-        the model's extra states) by 1/initial std: the constants that the real sensors let
-        vary in time, where the H-infinity term acts as a fading memory."""
+        """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``):
+        'identity', the paper's L = I on the SI states (1/S in filter units); 'navigation', the
+        same with 0 on the installation states (in SI their degree-level priors compete with the
+        velocity in Eq. 51's lambda_max, so the term inflates them); 'engineering' and 'initial_std', velocity, attitude and biases by 1 in m/s,
+        arcmin, mg, deg/h or by 1/initial std, position 0 (unobserved, its P grows without
+        bound and would break (33) for any xi); 'sensor_std', only the sensor and installation
+        states by 1/initial std."""
         mode = self.params["hinf_weighting"]
-        if mode == "identity":
-            return 1.0 / self._S
+        if mode in ("identity", "navigation"):
+            w = 1.0 / self._S
+            if mode == "navigation":
+                w[self.layout.installation] = 0.0
+            return w
         w = np.ones(self.layout.n) if mode == "engineering" else 1.0 / np.sqrt(np.diag(self._P0))
         L = self.layout
         unweighted = ((L.position, L.velocity, L.attitude) if mode == "sensor_std"

@@ -133,10 +133,11 @@ PARAMETERS: tuple[Param, ...] = (
           "lag-one correlation rho to the white-equivalent variance, (1 + rho) / (1 - rho), "
           "rho <= 0.9"),
     Param("hinf_weighting", "identity", "str", "L of the H-infinity cost: identity on the SI "
-          "states (the paper's L = I), engineering (L = I on m, m/s, arcmin, mg, deg/h) or "
+          "states (the paper's L = I), navigation (identity on the 12 core states, 0 on the "
+          "installation states), engineering (L = I on m, m/s, arcmin, mg, deg/h) or "
           "initial_std (states normalised by their initial standard deviations; position "
           "out of both) or sensor_std (only the sensor and installation states, normalised)",
-          choices=("identity", "engineering", "initial_std", "sensor_std")),
+          choices=("identity", "navigation", "engineering", "initial_std", "sensor_std")),
     # --- filter set-up --------------------------------------------------------------------
     Param("update_rate_hz", 10.0, "float", "measurement update rate, Hz (at most the slave rate)",
           0.01, 1000.0, live=True),

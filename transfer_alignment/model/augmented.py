@@ -128,6 +128,11 @@ class Layout:
         return self.n > em.N_STATES
 
     @property
+    def installation(self) -> slice:
+        """The states beyond the 12 core states (mounting, flexure, delay, lever arm)."""
+        return slice(em.N_STATES, self.n)
+
+    @property
     def fed_back(self) -> np.ndarray:
         """Mask (n,) of the states zeroed by feedback: all but the flexure (a zero-mean
         process kept in the state)."""
