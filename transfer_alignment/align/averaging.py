@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from transfer_alignment.model import residuals
+
 from .sync import slerp
 
 
@@ -69,6 +71,31 @@ class MasterAverage:
         """A master sample ``m`` of this epoch with the slave navigation at its time (the
         residual is formed at the epoch, when the master rates of its stamps have come)."""
         self.held.append((m, q, v))
+
+    def mean_residual(self, rate_at, slave_rate, C_mount_flu: np.ndarray,
+                      lever_arm_m: np.ndarray, nv: int, attitude: str, residual) -> np.ndarray:
+        """The mean residual (``nv`` velocity rows, 3 attitude rows) of the held samples,
+        formed now (model/residuals.py): each with the master rate ``rate_at(t_k)`` (the
+        pairing's ``master_gyro_at``), ``slave_rate()`` where that is None (FLU rad/s), the
+        mounting ``C_mount_flu`` and the lever arm (m, FLU); ``residual(m, q, v, rate)`` (the
+        numpy residual of one) where the compiled one cannot be formed."""
+        held = self.held
+        n = len(held)
+        q_s, v_s = np.empty((n, 4)), np.empty((n, 3))
+        q_m, v_m, w_m = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+        own = None
+        for k, (m, q, v) in enumerate(held):
+            q_s[k], v_s[k], q_m[k], v_m[k] = q, v, m.q_flu_enu, m.v_enu
+            rate = rate_at(m.t)
+            if rate is None:
+                own = slave_rate() if own is None else own
+            w_m[k] = own if rate is None else rate[0]
+        z = np.empty(nv + 3)
+        if residuals.mean_residual(q_s, v_s, q_m, v_m, w_m, np.ascontiguousarray(C_mount_flu),
+                                   np.ascontiguousarray(lever_arm_m, dtype=float), nv,
+                                   attitude == "euler", z) < 0:
+            return z
+        return sum(residual(m, q, v, w) for (m, q, v), w in zip(held, w_m)) / n
 
     def skip(self, t: float) -> None:
         """Slave stamp ``t`` passed with no master sample and its navigation not read: a master

@@ -280,13 +280,18 @@ class ErrorStateLoop:
         held = self.average.held
         if not held:
             return z, 1
-        total, how = 0.0, self.params["attitude_measurement"]
-        for m, q_k, v_k in held:
-            gyro = self._gyro_at(m.t)
-            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
-            total += aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
-                                          ref[2], how)[0]
-        return total / len(held), len(held)
+        L = self.layout
+        return self.average.mean_residual(
+            self._gyro_at, self._slave_rate_master_flu, self._C_mount_flu, self._lever_arm_m,
+            L.meas_velocity.stop - L.meas_velocity.start, self.params["attitude_measurement"],
+            self.residual), len(held)
+
+    def residual(self, m: MasterAt, q_k, v_k, gyro_m_flu) -> np.ndarray:
+        """z (numpy) of the master ``m`` with its rate (FLU rad/s) against the slave attitude
+        ``q_k`` (xyzw RFU -> ENU) and velocity ``v_k`` (ENU m/s) at its time."""
+        ref = self._reference(m, gyro_m_flu)
+        return aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1], ref[2],
+                                    self.params["attitude_measurement"])[0]
 
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""
