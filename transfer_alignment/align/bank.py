@@ -78,6 +78,39 @@ def blend(w: np.ndarray, means: list, stds: list) -> tuple[np.ndarray, np.ndarra
     return x, np.sqrt(var)
 
 
+class SharedMaster:
+    """The master as the candidates read it for master_averaging: they step the same stamps
+    with the same delay, so the samples within a step's window are interpolated once for all
+    (:meth:`within`, per slave step), and the master rate at a held sample's stamp is read
+    once for all (:meth:`rate_at`, per epoch: :meth:`new_epoch`)."""
+
+    def __init__(self):
+        self._buffer = self._rate_source = self._window = None
+        self._rates: dict = {}
+
+    def new_step(self, buffer, rate_source) -> None:
+        """A slave step with the master ``buffer`` (align/sync.py) and the pairing's
+        ``master_gyro_at``."""
+        self._buffer, self._rate_source, self._window = buffer, rate_source, None
+
+    def new_epoch(self) -> None:
+        """Forget the rates read (master rates may have come since)."""
+        self._rates.clear()
+
+    def within(self, t0: float, t1: float) -> list:
+        """``MasterBuffer.within``, once per window and step."""
+        if self._window is None or self._window[0] != (t0, t1):
+            self._window = (t0, t1), self._buffer.within(t0, t1)
+        return self._window[1]
+
+    def rate_at(self, t: float):
+        """``Pairing.master_gyro_at(t)``, once per stamp and epoch."""
+        rates = self._rates
+        if t not in rates:
+            rates[t] = self._rate_source(t)
+        return rates[t]
+
+
 def _common_rows(layouts) -> list[np.ndarray]:
     """Per layout, the indices of the measurement rows every layout has (velocity E, N, and U
     when all are full; the attitude rows)."""
@@ -98,6 +131,7 @@ class ModelBank:
         self.loops = [ErrorStateLoop(p, s, m) for p in cands.values()]
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
+        self._master = SharedMaster()
         self._best = 0
         self._cache: tuple[AlignmentOutput, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
@@ -183,9 +217,12 @@ class ModelBank:
         return due
 
     def observe_master(self, master, gyro_at) -> None:
-        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master`."""
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master` on the shared
+        master reads (:class:`SharedMaster`)."""
+        shared = self._master
+        shared.new_step(master, gyro_at)
         for lp in self.loops:
-            lp.observe_master(master, gyro_at)
+            lp.observe_master(shared, shared.rate_at)
 
     def nav_finite(self) -> bool:
         return all(lp.nav_finite() for lp in self.loops)
@@ -195,6 +232,7 @@ class ModelBank:
         likelihoods of their innovations; the most probable candidate's Epoch (the first
         failure, named, when one failed)."""
         self._cache = None
+        self._master.new_epoch()
         healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
         for name, ep in zip(self.names, eps):
