@@ -49,6 +49,9 @@ class MasterAverage:
         self._prev = (t, q_rfu_enu, v_enu)
         #: (master sample, slave quaternion, slave velocity at its time) of this epoch.
         self.held: list[tuple] = []
+        #: (master sample, its time, previous stamp's (t, q, v), stamp, row) of
+        #: :meth:`hold_row`, waiting for :meth:`rows_fed`.
+        self._waiting: list[tuple] = []
 
     @property
     def t_prev(self) -> float:
@@ -59,18 +62,45 @@ class MasterAverage:
         """(q, v) of the slave navigation at ``t_k`` in [previous stamp, ``t``], from the
         previous slave stamp's and this one's (``t``, ``q``, ``v``); this one's when the
         previous stamp's was not kept (:meth:`skip`)."""
-        t0, q0, v0 = self._prev
         if t_k < t:
             self.interpolating = True
-        if q0 is None or t - t0 <= 0.0 or t_k >= t:
-            return q, v
-        u = max((t_k - t0) / (t - t0), 0.0)
-        return slerp(q0, q, u), (1.0 - u) * v0 + u * v
+        return _between(t_k, *self._prev, t, q, v)
 
     def hold(self, m, q: np.ndarray, v: np.ndarray) -> None:
         """A master sample ``m`` of this epoch with the slave navigation at its time (the
         residual is formed at the epoch, when the master rates of its stamps have come)."""
         self.held.append((m, q, v))
+
+    # The slave navigation not integrated yet (align/loop.py integrates the samples of an
+    # epoch in one call): the stamps' navigation named by its row j of that call.
+    def hold_row(self, m, t_k: float, t: float, j: int) -> None:
+        """:meth:`hold` of ``m`` at ``t_k`` in [previous stamp, ``t``], the navigation at
+        ``t`` that after row ``j`` of the strapdown's next integration (:meth:`rows_fed`)."""
+        if t_k < t:
+            self.interpolating = True
+        self._waiting.append((m, t_k, self._prev, t, j))
+
+    def advance_row(self, t: float, j: int) -> None:
+        """:meth:`advance` to stamp ``t`` with the navigation after row ``j`` to come."""
+        self._prev = (t, j, None)
+
+    @property
+    def waiting(self) -> bool:
+        """True while a navigation named by its row is still to come."""
+        return bool(self._waiting) or isinstance(self._prev[1], int)
+
+    def rows_fed(self, q_rows: np.ndarray, v_rows: np.ndarray) -> None:
+        """The strapdown's quaternion and velocity after each row of the integration the
+        waiting samples named: they are held (in order) as :meth:`slave_at` and
+        :meth:`hold` would have held them."""
+        def nav(prev):
+            t0, j, _ = prev
+            return (t0, q_rows[j], v_rows[j]) if isinstance(j, int) else prev
+
+        for m, t_k, prev, t, j in self._waiting:
+            self.held.append((m, *_between(t_k, *nav(prev), t, q_rows[j], v_rows[j])))
+        self._waiting = []
+        self._prev = nav(self._prev)
 
     def mean_residual(self, rate_at, slave_rate, C_mount_flu: np.ndarray,
                       lever_arm_m: np.ndarray, nv: int, attitude: str, residual) -> np.ndarray:
@@ -106,3 +136,13 @@ class MasterAverage:
     def advance(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """The slave navigation at stamp ``t`` becomes the previous one."""
         self._prev = (t, q, v)
+
+
+def _between(t_k: float, t0: float, q0, v0, t: float, q: np.ndarray, v: np.ndarray):
+    """(q, v) at ``t_k`` in [``t0``, ``t``] between the navigation (``q0``, ``v0``) at ``t0``
+    and (``q``, ``v``) at ``t``: slerp and linear; (``q``, ``v``) at or after ``t``, for an
+    empty interval or without the first (``q0`` None)."""
+    if q0 is None or t - t0 <= 0.0 or t_k >= t:
+        return q, v
+    u = max((t_k - t0) / (t - t0), 0.0)
+    return slerp(q0, q, u), (1.0 - u) * v0 + u * v

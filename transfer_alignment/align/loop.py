@@ -252,8 +252,13 @@ class ErrorStateLoop:
         RFU, strapdown (nav/strapdown.py ``Strapdown.feed``), the sum of the compensated
         specific force and the latest compensated rate kept for the epoch."""
         rows, self._unfed = self._unfed, []
+        avg = self.average
+        nav = (np.empty((len(rows), 4)), np.empty((len(rows), 3))) if avg.waiting else None
         sums, self._last_gyro_rfu = self._sins.feed(rows, self._gyro_comp_rfu,
-                                                    self._accel_comp_rfu, self._accel_sum_rfu)
+                                                    self._accel_comp_rfu, self._accel_sum_rfu,
+                                                    nav)
+        if nav is not None:
+            avg.rows_fed(*nav)
         sa = self._accel_sum_rfu
         sa[0], sa[1], sa[2] = sums
         self._accel_n += len(rows)
@@ -266,6 +271,12 @@ class ErrorStateLoop:
         masters = master.within(avg.t_prev + d, t + d)
         if not masters and not avg.interpolating:
             avg.skip(t)
+            return
+        if self._unfed:          # its navigation comes with the next integration
+            j = len(self._unfed) - 1
+            for m in masters:
+                avg.hold_row(m, m.t - d, t, j)
+            avg.advance_row(t, j)
             return
         sins = self.sins
         q, v = sins.q, sins.v_enu

@@ -221,14 +221,18 @@ def _run(s, t, w, f, q_out, v_out, p_out):
 _GC, _AC, _ASUM, _WLAST = 0, 3, 6, 9
 
 
-@numba.njit((_STATE, nt.float64[:, ::1], nt.float64[::1]), cache=True)
-def _feed(s, rows, work):
+@numba.njit((_STATE, nt.float64[:, ::1], nt.float64[::1], nt.float64[:, ::1],
+             nt.float64[:, ::1]), cache=True)
+def _feed(s, rows, work, q_out, v_out):
     """``_step`` through ``rows`` (N, 7: t, rate FLU, specific force FLU), each sample taken to
     RFU, (x, y, z)_rfu = (-y, x, z)_flu, minus the compensation in ``work`` (layout above),
-    whose sum and latest rate it updates.  Returns the index of the first sample that does
-    not follow the state time, -1 if none (the samples before it are done)."""
+    whose sum and latest rate it updates; the attitude and velocity after each sample in
+    ``q_out`` (N, 4) and ``v_out`` (N, 3) unless they have no rows.  Returns the index of the
+    first sample that does not follow the state time, -1 if none (the samples before it are
+    done)."""
     g0, g1, g2 = work[_GC], work[_GC + 1], work[_GC + 2]
     a0, a1, a2 = work[_AC], work[_AC + 1], work[_AC + 2]
+    keep = q_out.shape[0] > 0
     for k in range(rows.shape[0]):
         wx, wy, wz = -rows[k, 2] - g0, rows[k, 1] - g1, rows[k, 3] - g2
         fx, fy, fz = -rows[k, 5] - a0, rows[k, 4] - a1, rows[k, 6] - a2
@@ -238,7 +242,16 @@ def _feed(s, rows, work):
         work[_ASUM + 1] += fy
         work[_ASUM + 2] += fz
         work[_WLAST], work[_WLAST + 1], work[_WLAST + 2] = wx, wy, wz
+        if keep:
+            for i in range(4):
+                q_out[k, i] = s[_Q + i]
+            for i in range(3):
+                v_out[k, i] = s[_V + i]
     return -1
+
+
+#: ``_feed``'s outputs when not wanted.
+_NO_NAV = (np.empty((0, 4)), np.empty((0, 3)))
 
 
 @numba.njit((_STATE, _F8, _F8, _F8), cache=True)
@@ -393,17 +406,20 @@ class Strapdown:
             raise ValueError(f"IMU sample at t={t!r} does not follow the state time "
                              f"{self.t!r}")
 
-    def feed(self, rows, gyro_comp_rfu, accel_comp_rfu, accel_sum_rfu):
+    def feed(self, rows, gyro_comp_rfu, accel_comp_rfu, accel_sum_rfu, nav_out=None):
         """Step through ``rows`` (N >= 1, 7: t s, rate FLU rad/s, specific force FLU m/s^2, each
         the average over the interval ending at t) in one compiled call, each sample taken to RFU
         and compensated: ``(-y, x, z)_flu - comp_rfu`` (the aligner's "-CP").  Returns the
         running sum of the compensated specific forces started at ``accel_sum_rfu`` and the
         last compensated rate (RFU), as tuples; the same numbers as ``step`` sample by sample.
-        Raises ValueError at the first sample that does not follow the previous one."""
+        ``nav_out``: None or the arrays (N, 4), (N, 3) (C-contiguous) that get the quaternion
+        and velocity after each sample.  Raises ValueError at the first sample that does not
+        follow the previous one."""
         rows = np.ascontiguousarray(rows, dtype=float).reshape(-1, 7)
         work = np.array([*gyro_comp_rfu, *accel_comp_rfu, *accel_sum_rfu, 0.0, 0.0, 0.0],
                         dtype=float)
-        k = _feed(self._s, rows, work)
+        q_out, v_out = _NO_NAV if nav_out is None else nav_out
+        k = _feed(self._s, rows, work, q_out, v_out)
         if k >= 0:
             raise ValueError(f"IMU sample {k} at t={rows[k, 0]!r} does not follow the state "
                              f"time {self.t!r}")
