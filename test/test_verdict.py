@@ -2,6 +2,7 @@
 import math
 
 import numpy as np
+import pytest
 
 from transfer_alignment.align import params as P
 from transfer_alignment.align.verdict import HEADING_CHANGE_DEG, VerdictMonitor
@@ -60,3 +61,29 @@ def test_aligner_reports_quality_on_a_manoeuvring_flight():
     assert first.quality < 0.5 and "heading change" in first.advice
     assert aligned and aligned[-1].quality > 0.9 and aligned[-1].advice == ""
     assert HEADING_CHANGE_DEG == 30.0
+
+
+def test_slave_lead_is_the_median_and_mad_of_the_latest_leads_kept_in_order():
+    """The running sorted leads and the O(log n) deviation selection against sorting: the
+    median and median absolute deviation of the latest ``TIMING_MAX`` leads (ties, evictions)."""
+    from transfer_alignment.align import verdict as V
+
+    rng = np.random.default_rng(5)
+    for _ in range(200):
+        n = int(rng.integers(1, 40))
+        v = sorted((rng.normal(size=n) if rng.random() < 0.5
+                    else rng.integers(-3, 4, size=n).astype(float)).tolist())
+        for k in range(n):
+            assert V._kth_deviation(v, n // 2, k) == sorted(abs(x - v[n // 2]) for x in v)[k]
+    mon, leads = VerdictMonitor(), []
+    for i in range(V.TIMING_MAX + 700):
+        d, change = rng.normal(size=3), rng.normal(size=3)
+        mon.add_rates(d, change, 0.005, 0.02)
+        leads = (leads + [float(d @ change) / float(change @ change)])[-V.TIMING_MAX:]
+        if i % 151 == 0 and len(leads) >= V.TIMING_MIN:
+            s = sorted(leads)
+            med = s[len(s) // 2]
+            mad = sorted(abs(x - med) for x in s)[len(s) // 2]
+            lead, se = mon.slave_lead()
+            assert lead == pytest.approx(med, rel=1e-12, abs=1e-15)
+            assert se == pytest.approx(1.253 * 1.4826 * mad / math.sqrt(len(s)), rel=1e-9)

@@ -32,6 +32,7 @@ the declaration (or both) whose shift is nearest, or asks to check the stamps.
 """
 from __future__ import annotations
 
+import bisect
 import math
 from collections import deque
 from dataclasses import dataclass
@@ -80,6 +81,8 @@ class VerdictMonitor:
         self._accel_max = 0.0
         self._nis: deque[tuple[float, float, int]] = deque()
         self._leads: deque[float] = deque(maxlen=TIMING_MAX)
+        #: the same values in ascending order.
+        self._sorted: list[float] = []
         self._dt_slave = self._dt_master = math.nan
 
     def add_rates(self, d_rate, master_rate_change, dt_slave: float, dt_master: float) -> None:
@@ -88,7 +91,12 @@ class VerdictMonitor:
         d2 = sum(c * c for c in master_rate_change)
         self._dt_slave, self._dt_master = dt_slave, dt_master
         if d2 > RATE_CHANGE_RAD_S2 ** 2:
-            self._leads.append(sum(a * b for a, b in zip(d_rate, master_rate_change)) / d2)
+            lead = sum(a * b for a, b in zip(d_rate, master_rate_change)) / d2
+            leads, ordered = self._leads, self._sorted
+            if len(leads) == leads.maxlen:
+                del ordered[bisect.bisect_left(ordered, leads[0])]
+            leads.append(lead)
+            bisect.insort(ordered, lead)
 
     def slave_lead(self) -> tuple[float, float]:
         """(median lead of the slave's rates over the master's, its standard error), s; nan
@@ -96,10 +104,9 @@ class VerdictMonitor:
         n = len(self._leads)
         if n < TIMING_MIN:
             return math.nan, math.nan
-        v = sorted(self._leads)
-        med = v[n // 2]
-        mad = sorted(abs(x - med) for x in v)[n // 2]
-        return med, 1.253 * 1.4826 * mad / math.sqrt(n)
+        v, mid = self._sorted, n // 2
+        med = v[mid]
+        return med, 1.253 * 1.4826 * _kth_deviation(v, mid, mid) / math.sqrt(n)
 
     def add(self, t: float, yaw_rad: float, f_enu, nis: float, m: int) -> None:
         """One epoch: slave yaw (rad), specific force in ENU (m/s^2), the update's normalised
@@ -190,3 +197,29 @@ class VerdictMonitor:
         if abs(lead - shift) < 0.5 * abs(shift):
             return f"{text} ({seen})"
         return f"{seen}: check the IMU stamps (time of validity) and master_latency_s"
+
+
+def _kth_deviation(v: list[float], mid: int, k: int) -> float:
+    """``sorted(abs(x - v[mid]) for x in v)[k]`` for ascending ``v``, in O(log n): the
+    deviations above the median ``a(i) = v[mid + i] - med`` and below it
+    ``b(i) = med - v[mid - 1 - i]`` are two ascending sequences, and the k-th smallest of
+    their union splits k + 1 elements between them."""
+    med = v[mid]
+    la, lb = len(v) - mid, mid
+
+    def a(i):
+        return v[mid + i] - med
+
+    def b(i):
+        return med - v[mid - 1 - i]
+
+    lo, hi = max(0, k + 1 - lb), min(k + 1, la)
+    while True:
+        i = (lo + hi) // 2
+        j = k + 1 - i
+        if i < la and j > 0 and b(j - 1) > a(i):
+            lo = i + 1
+        elif i > 0 and j < lb and a(i - 1) > b(j):
+            hi = i - 1
+        else:
+            return max(a(i - 1) if i > 0 else -math.inf, b(j - 1) if j > 0 else -math.inf)
