@@ -39,8 +39,9 @@ class Consistency:
     for ``max_positivity_failure_s``."""
 
     def __init__(self):
-        #: (t s, nis / m) of the updates within the divergence window.
-        self._nis_window: deque[tuple[float, float]] = deque()
+        #: stamps (s) and nis / m of the updates within the divergence window.
+        self._nis_t: deque[float] = deque()
+        self._nis_window: deque[float] = deque()
         self._t_updates0: float | None = None
         self._positivity_since: float | None = None
 
@@ -59,15 +60,17 @@ class Consistency:
         threshold, window = p["divergence_nis"], p["divergence_window_s"]
         if threshold <= 0.0:
             return None
-        w = self._nis_window
-        w.append((t, nis / len(diag.innovation)))
-        while w[0][0] <= t - window:
+        ts, w = self._nis_t, self._nis_window
+        ts.append(t)
+        w.append(nis / len(diag.innovation))
+        while ts[0] <= t - window:
+            ts.popleft()
             w.popleft()
         if self._t_updates0 is None:
             self._t_updates0 = t
         if t - self._t_updates0 < window:
             return None
-        mean = sum(v for _, v in w) / len(w)
+        mean = sum(w) / len(w)
         if not mean <= threshold:
             return ("filter_failures_divergence", f"innovations {mean:.3g} times their "
                     f"expected size over {window:g} s (divergence_nis {threshold:g})")

@@ -23,7 +23,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
@@ -36,36 +35,11 @@ from . import params as P
 from .averaging import MasterAverage
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
 from .noise import measurement_noise, process_noise
+from .reference import mounting_dcm_flu, slave_point
 from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
 from .verdict import Verdict
-
-
-def mounting_dcm_flu(mounting_rpy_deg) -> np.ndarray:
-    """C from slave body to master body (FLU) of a ``mounting_rpy_deg`` (roll, pitch, yaw, deg,
-    applied yaw first about the master's z, then y, then x)."""
-    r, pch, y = (np.asarray(mounting_rpy_deg, dtype=float) * DEG).tolist()
-    return Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
-
-
-def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,
-                lever_arm_m: np.ndarray):
-    """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm r
-    (master FLU, m) and master body rate w (FLU, rad/s): v_s = v_m + C_m (w x r),
-    p_s = p_m + C_m r."""
-    r = lever_arm_m
-    if not r.any():
-        return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
-    w = gyro_m_flu
-    w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
-                      w[0] * r[1] - w[1] * r[0]])
-    v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
-    d_enu = C_m_flu @ r
-    r_m, r_n = earth.radii(m.lat)
-    lat = m.lat + d_enu[1] / (r_m + m.h)
-    lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
-    return v, lat, lon, m.h + d_enu[2]
 
 
 def state_scale(lat: float, h: float) -> np.ndarray:
@@ -393,9 +367,13 @@ class ErrorStateLoop:
         C_m_flu, C_ref_rfu, v_ref, lat_ref, lon_ref, h_ref = self._reference(m, gyro_m_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).
         L = self.layout
-        z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                                    p["attitude_measurement"])
-        z, n_mean = self.averaged_residual(z) if p["master_averaging"] else (z, 1)
+        how = p["attitude_measurement"]
+        if p["master_averaging"] and self.average.held:     # z the held samples' mean
+            (z, n_mean), H = self.averaged_residual(None), aug.core_measurement_matrix(
+                L, C_ref_rfu, how)
+        else:
+            (z, H), n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                                  how), 1
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
             p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None

@@ -234,6 +234,12 @@ def core_measurement(lay: Layout, C_slave, v_slave_enu, C_ref, v_ref_enu,
                                                 attitude)
 
 
+def core_measurement_matrix(lay: Layout, C_ref, attitude: str = "euler") -> np.ndarray:
+    """The core's H (n_meas x 12) of :func:`core_measurement` alone, for a residual formed
+    elsewhere (model/residuals.py)."""
+    return (fm if lay.full else em).measurement_matrix(C_ref, attitude)
+
+
 def measurement_noise(lay: Layout, velocity_std: float, attitude_std: float) -> np.ndarray:
     """R (n_meas x n_meas): ``velocity_std`` (m/s) on each velocity row, ``attitude_std`` (rad)
     on each attitude row."""

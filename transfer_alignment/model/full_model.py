@@ -68,7 +68,13 @@ def measurement(C_slave, v_slave_enu, C_ref, v_ref_enu, attitude: str = "euler")
     z = np.empty(N_MEAS)
     z[0:3] = np.asarray(v_slave_enu, dtype=float) - np.asarray(v_ref_enu, dtype=float)
     z[3:6] = em.attitude_residual(C_slave, C_ref, attitude)
+    return z, measurement_matrix(C_ref, attitude)
+
+
+def measurement_matrix(C_ref, attitude: str = "euler") -> np.ndarray:
+    """H (6x12) of :func:`measurement`: the velocity rows map dV, the attitude rows map phi
+    through ``error_model.attitude_jacobian(C_ref, attitude)``."""
     H = np.zeros((N_MEAS, N_STATES))
     H[0:3, VELOCITY] = np.eye(3)
     H[3:6, ATTITUDE] = em.attitude_jacobian(C_ref, attitude)
-    return z, H
+    return H
