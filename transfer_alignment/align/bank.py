@@ -31,6 +31,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 from . import params as P
 from .loop import Epoch, ErrorStateLoop
@@ -61,9 +62,12 @@ def update_weights(w: np.ndarray, log_lik: np.ndarray, floor: float = WEIGHT_FLO
 
 
 def gaussian_log_lik(nu: np.ndarray, S: np.ndarray) -> float:
-    """log N(nu; 0, S)."""
-    c = np.linalg.cholesky(S)
-    y = np.linalg.solve(c, nu)
+    """log N(nu; 0, S) (LAPACK Cholesky factor and triangular solve: numpy's linalg costs
+    more in its checks than in the arithmetic at these sizes)."""
+    c, info = lapack.dpotrf(S, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("innovation covariance not positive definite")
+    y = lapack.dtrtrs(c, nu, lower=1)[0]
     return float(-0.5 * (y @ y) - np.log(np.diag(c)).sum() - 0.5 * len(nu) * math.log(2 * math.pi))
 
 

@@ -131,25 +131,32 @@ def dcm_from_quat(q_xyzw) -> np.ndarray:
 
 
 def dcm_from_rotvec(rv) -> np.ndarray:
-    """Rotation matrix exp([rv x]) of a rotation vector (rad), Rodrigues' formula."""
-    rv = np.asarray(rv, dtype=float)
-    a = math.sqrt(float(rv @ rv))
-    K = skew(rv)
+    """Rotation matrix exp([rv x]) of a rotation vector (rad), Rodrigues' formula
+    I + (sin a / a) K + ((1 - cos a) / a^2) K^2, K = [rv x], a = |rv| (the series
+    I + K + K^2 / 2 below 1e-8 rad); in scalars, numpy costing more per call at 3x3."""
+    x, y, z = np.asarray(rv, dtype=float).reshape(3).tolist()
+    a = math.sqrt(x * x + y * y + z * z)
     if a < 1e-8:
-        return np.eye(3) + K + 0.5 * K @ K
-    return np.eye(3) + (math.sin(a) / a) * K + ((1.0 - math.cos(a)) / (a * a)) * K @ K
+        s, c = 1.0, 0.5
+    else:
+        s, c = math.sin(a) / a, (1.0 - math.cos(a)) / (a * a)
+    xy, xz, yz = c * x * y, c * x * z, c * y * z
+    return np.array([[1.0 - c * (y * y + z * z), xy - s * z, xz + s * y],
+                     [xy + s * z, 1.0 - c * (x * x + z * z), yz - s * x],
+                     [xz - s * y, yz + s * x, 1.0 - c * (x * x + y * y)]])
 
 
 def rotvec_from_dcm(C) -> np.ndarray:
     """Rotation vector (rad) of a rotation matrix (log map; scipy near pi)."""
     C = np.asarray(C, dtype=float)
-    c = 0.5 * (C[0, 0] + C[1, 1] + C[2, 2] - 1.0)
-    w = 0.5 * np.array([C[2, 1] - C[1, 2], C[0, 2] - C[2, 0], C[1, 0] - C[0, 1]])
+    (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = C.tolist()
+    c = 0.5 * (c00 + c11 + c22 - 1.0)
     if c < -0.99:
         return Rotation.from_matrix(C).as_rotvec()
-    s = math.sqrt(float(w @ w))
-    a = math.atan2(s, max(-1.0, min(1.0, c)))
-    return w * (a / s) if s > 1e-12 else w
+    w0, w1, w2 = 0.5 * (c21 - c12), 0.5 * (c02 - c20), 0.5 * (c10 - c01)
+    s = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
+    k = math.atan2(s, max(-1.0, min(1.0, c))) / s if s > 1e-12 else 1.0
+    return np.array([w0 * k, w1 * k, w2 * k])
 
 
 def misalignment(C_b_n_computed, C_b_n_true) -> np.ndarray:
