@@ -299,11 +299,17 @@ class ModelBank:
         # (mean, std) of every blended quantity of each candidate, blended in one call laid
         # end to end (element by element the same arithmetic as one call each).
         per = [[(e[v], e[s]) for v, s in pairs] + [e["extra"][k] for k in common] for e in ests]
-        x, sd = blend(self.weights, [np.concatenate([np.ravel(m) for m, _ in c]) for c in per],
-                      [np.concatenate([np.ravel(s) for _, s in c]) for c in per])
+        sizes = [np.size(m) for m, _ in per[0]]
+        means, stds = np.empty((len(ests), sum(sizes))), np.empty((len(ests), sum(sizes)))
+        for row, c in enumerate(per):
+            i = 0
+            for (m, sd), k in zip(c, sizes):
+                means[row, i:i + k], stds[row, i:i + k] = m, sd
+                i += k
+        x, sd = blend(self.weights, means, stds)
         blended, i = [], 0
-        for shape in (np.shape(m) for m, _ in per[0]):
-            k = int(np.prod(shape))
+        for (m, _), k in zip(per[0], sizes):
+            shape = np.shape(m)
             blended.append((x[i:i + k].reshape(shape)[()], sd[i:i + k].reshape(shape)[()]))
             i += k
         fields = {}
