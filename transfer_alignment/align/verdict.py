@@ -79,7 +79,9 @@ class VerdictMonitor:
         self._yaw_unwrapped = 0.0
         self._yaw_min = self._yaw_max = 0.0
         self._accel_max = 0.0
-        self._nis: deque[tuple[float, float, int]] = deque()
+        #: stamps (s) and NIS per measurement of the updates within the window.
+        self._nis_t: deque[float] = deque()
+        self._nis: deque[float] = deque()
         self._leads: deque[float] = deque(maxlen=TIMING_MAX)
         #: the same values in ascending order.
         self._sorted: list[float] = []
@@ -120,8 +122,10 @@ class VerdictMonitor:
         self._yaw_max = max(self._yaw_max, self._yaw_unwrapped)
         self._accel_max = max(self._accel_max, math.hypot(float(f_enu[0]), float(f_enu[1])))
         if math.isfinite(nis):
-            self._nis.append((t, nis, m))
-        while self._nis and self._nis[0][0] < t - WINDOW_S:
+            self._nis_t.append(t)
+            self._nis.append(nis / m)
+        while self._nis_t and self._nis_t[0] < t - WINDOW_S:
+            self._nis_t.popleft()
             self._nis.popleft()
 
     @property
@@ -129,7 +133,7 @@ class VerdictMonitor:
         """Mean NIS per measurement over the last ``WINDOW_S`` s (nan before an update)."""
         if not self._nis:
             return math.nan
-        return sum(n / m for _, n, m in self._nis) / len(self._nis)
+        return sum(self._nis) / len(self._nis)
 
     @property
     def consistent(self) -> bool:
