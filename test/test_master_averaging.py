@@ -105,3 +105,139 @@ def test_the_epoch_mean_over_white_master_noise_has_the_variance_over_n_by_monte
     # Without the noise the means are the slave's own error: none.
     quiet, _ = _at_rest(offset_s, 20, 0.0, 0.0)
     assert np.abs(quiet).max() < 1e-9
+
+
+def _random_loop(rng, model: str, attitude: str, lever: bool):
+    """A loop of ``model`` with a random mounting (and lever arm) and random held master
+    samples around a random attitude: (loop, held samples' master rates)."""
+    p = P.validate({"model": model, "attitude_measurement": attitude,
+                    "lever_arm_m": rng.normal(0.0, 3.0, 3).tolist() if lever else [0.0] * 3,
+                    "mounting_rpy_deg": rng.normal(0.0, 2.0, 3).tolist()})
+    q0 = Rotation.random(random_state=rng)
+    m0 = MasterNavSample(0.0, q0.as_quat(), rng.normal(0.0, 50.0, 3), LAT, LON, H)
+    loop = ErrorStateLoop(p, ImuSample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.8)), m0)
+    rates = {}
+    for k in range(int(rng.integers(1, 9))):
+        t = 0.02 * (k + 1)
+        qm = (Rotation.from_rotvec(rng.normal(0.0, 0.05, 3)) * q0).as_quat()
+        m = MasterNavSample(t, qm, rng.normal(0.0, 50.0, 3), LAT, LON, H)
+        qs = (Rotation.from_rotvec(rng.normal(0.0, 0.02, 3)) * Rotation.random(
+            random_state=rng)).as_quat() if k == 0 else (Rotation.from_rotvec(
+                rng.normal(0.0, 0.01, 3)) * q0).as_quat()
+        loop.average.hold(m, qs, rng.normal(0.0, 50.0, 3))
+        rates[t] = None if rng.random() < 0.3 else (rng.normal(0.0, 0.3, 3), np.zeros(3))
+    loop._gyro_at = rates.get
+    return loop
+
+
+def _rate(loop, m):
+    """The master rate at a held sample's stamp, the slave's where there is none."""
+    rate = loop._gyro_at(m.t)
+    return loop._slave_rate_master_flu() if rate is None else rate[0]
+
+
+@pytest.mark.parametrize("model", ["paper12", "mount15", "full15", "full21"])
+@pytest.mark.parametrize("attitude", ["euler", "dcm"])
+def test_the_compiled_mean_residual_is_the_mean_of_the_numpy_residuals(model, attitude):
+    """model/residuals.py against ErrorStateLoop.residual (core_measurement at the reference
+    over the lever arm and mounting), random problems: mountings, lever arms, attitudes (one
+    far from the reference: the Euler wrap), master rates given or the slave's."""
+    rng = np.random.default_rng(11)
+    for trial in range(40):
+        loop = _random_loop(rng, model, attitude, lever=trial % 2 == 0)
+        z, n = loop.averaged_residual(None)
+        held = loop.average.held
+        assert n == len(held)
+        want = sum(loop.residual(m, q, v, _rate(loop, m)) for m, q, v in held) / n
+        np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-12)
+
+
+def test_a_residual_the_kernel_cannot_form_goes_to_numpy():
+    """A dcm residual beyond 172 deg (scipy's log map in numpy) and a quaternion without
+    direction: the numpy residuals (which raise for the latter)."""
+    rng = np.random.default_rng(2)
+    loop = _random_loop(rng, "full15", "dcm", lever=True)
+    m, q, v = loop.average.held[0]
+    flipped = (Rotation.from_rotvec([0.0, 0.0, 3.1]) * Rotation.from_quat(q)).as_quat()
+    loop.average.held[0] = (m, flipped, v)
+    z, n = loop.averaged_residual(None)
+    held = loop.average.held
+    want = sum(loop.residual(m, q, v, _rate(loop, m)) for m, q, v in held) / n
+    np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-12)
+    loop.average.held[0] = (m, np.zeros(4), v)
+    with pytest.raises(ValueError, match="no direction"):
+        loop.averaged_residual(None)
+
+
+def test_the_held_navigation_from_the_epoch_integration_is_that_of_sample_by_sample():
+    """The slave navigation of the held samples taken from the epoch's one integration
+    (Strapdown.feed nav_out) is bit for bit that of integrating every sample as it comes
+    (reading ``sins`` after each step), also between the stamps (master 2 ms after them)."""
+    p = P.validate({"model": "full21", "master_averaging": True})
+    q0 = Rotation.from_euler("ZYX", [30.0, 2.0, -1.0], degrees=True)
+    m0 = MasterNavSample(0.0, q0.as_quat(), np.array([40.0, 20.0, 0.0]), LAT, LON, H)
+    rng = np.random.default_rng(8)
+    imu = [ImuSample(0.005 * (i + 1), tuple(rng.normal(0.0, 0.1, 3)),
+                     tuple(np.array([0.3, -0.2, 9.8]) + rng.normal(0.0, 0.5, 3)))
+           for i in range(200)]
+    loops = [ErrorStateLoop(p, ImuSample(0.0, (0.0, 0.0, 0.0), (0.0, 0.0, 9.8)), m0)
+             for _ in range(2)]
+    buf = MasterBuffer()
+    for k in range(60):
+        buf.add(MasterNavSample(0.002 + 0.02 * k, q0.as_quat(), np.array([40.0, 20.0, 0.0]),
+                                LAT, LON, H))
+    epochs = 0
+    for s in imu:
+        due = [lp.step(s) for lp in loops]
+        loops[1].sins                        # integrated now: the held read at once
+        for lp in loops:
+            lp.observe_master(buf, lambda t: None)
+        if due[0]:
+            a, b = (lp.average.held for lp in loops)
+            assert len(a) == len(b) > 0
+            for (ma, qa, va), (mb, qb, vb) in zip(a, b):
+                assert ma.t == mb.t and (qa == qb).all() and (va == vb).all()
+            assert (loops[0].averaged_residual(None)[0]
+                    == loops[1].averaged_residual(None)[0]).all()
+            for lp in loops:
+                lp.epoch(s.t, None, None)            # coasting; a new average
+            epochs += 1
+    assert epochs >= 9
+
+
+def test_a_short_run_equals_the_per_candidate_numpy_residuals_to_rounding(monkeypatch):
+    """The default bank on a short flight: the compiled mean residual and the master reads
+    shared between the candidates against each candidate's own reads and numpy residuals."""
+    from transfer_alignment.align.aligner import Aligner
+    from transfer_alignment.align.bank import ModelBank
+    from transfer_alignment.eval.run import flight_events, installation_params
+    from transfer_alignment.sim import load_scenario, simulate
+
+    flight = simulate(load_scenario({"extends": "short", "duration_s": 20.0,
+                                     "align_duration_s": 15.0}), seed=5)
+    p = installation_params(flight.truth)
+    fast = Aligner(p).run(flight_events(flight))
+
+    def numpy_mean(self, rate_at, slave_rate, C_mount_flu, lever_arm_m, nv, attitude,
+                   residual):
+        rates = [rate_at(m.t) for m, _, _ in self.held]
+        return sum(residual(m, q, v, slave_rate() if r is None else r[0])
+                   for (m, q, v), r in zip(self.held, rates)) / len(self.held)
+
+    def own_reads(self, master, gyro_at):
+        for lp in self.loops:
+            lp.observe_master(master, gyro_at)
+
+    monkeypatch.setattr(MasterAverage, "mean_residual", numpy_mean)
+    monkeypatch.setattr(ModelBank, "observe_master", own_reads)
+    slow = Aligner(p).run(flight_events(flight))
+    assert len(fast) == len(slow) > 100
+    assert any(o.model_weights for o in fast)
+    for a, b in zip(fast, slow):
+        assert (a.t, a.state, a.reason) == (b.t, b.state, b.reason)
+        for f in ("phi_enu", "gyro_bias_flu", "accel_bias_flu", "phi_std", "innovation"):
+            np.testing.assert_allclose(getattr(a, f), getattr(b, f), rtol=1e-8, atol=1e-15)
+        np.testing.assert_allclose(a.nav.q_flu_enu, b.nav.q_flu_enu, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(a.nav.v_enu, b.nav.v_enu, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(list(a.model_weights.values()),
+                                   list(b.model_weights.values()), rtol=1e-8, atol=1e-12)
