@@ -125,8 +125,7 @@ def _output_finite(out: AlignmentOutput) -> bool:
              nav.v_enu, nav.gyro_flu, (nav.lat, nav.lon, nav.h, out.quality)]
     for value, std in out.extra.values():
         parts += [np.ravel(value), np.ravel(std)]
-    return bool(np.isfinite(np.concatenate([np.ravel(np.asarray(v, float)) for v in parts])).all()
-                and not math.isnan(out.xi))
+    return bool(np.isfinite(np.concatenate(parts, dtype=float)).all()) and not math.isnan(out.xi)
 
 
 class Aligner:
