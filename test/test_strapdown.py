@@ -368,14 +368,18 @@ def test_feed_equals_compensated_steps_in_python():
     gc, ac = rng.normal(0.0, 1e-4, 3).tolist(), rng.normal(0.0, 1e-3, 3).tolist()
     a, b = (Strapdown(0.0, np.eye(3), [5.0, 5.0, 0.0], LAT0, LON0, H0) for _ in range(2))
     rows = [(tk, *wk, *fk) for tk, wk, fk in zip(t.tolist(), w.tolist(), f.tolist())]
-    sums, last = a.feed(rows, gc, ac, [1.0, 2.0, 3.0])
+    nav = np.empty((200, 4)), np.empty((200, 3))
+    sums, last = a.feed(rows, gc, ac, [1.0, 2.0, 3.0], nav)
     s = [1.0, 2.0, 3.0]
-    for tk, (gx, gy, gz), (fx, fy, fz) in zip(t.tolist(), w.tolist(), f.tolist()):
+    for k, (tk, (gx, gy, gz), (fx, fy, fz)) in enumerate(zip(t.tolist(), w.tolist(),
+                                                             f.tolist())):
         gyro = (-gy - gc[0], gx - gc[1], gz - gc[2])
         accel = (-fy - ac[0], fx - ac[1], fz - ac[2])
         b.step(tk, gyro, accel)
         for i in range(3):
             s[i] += accel[i]
+        # nav_out: the attitude and velocity after each sample
+        assert (nav[0][k] == b.q).all() and (nav[1][k] == b.v_enu).all()
     np.testing.assert_array_equal(np.r_[a.q, a.v_enu, a.lat, a.lon, a.h, a.t],
                                   np.r_[b.q, b.v_enu, b.lat, b.lon, b.h, b.t])
     assert sums == tuple(s) and last == gyro
@@ -383,3 +387,5 @@ def test_feed_equals_compensated_steps_in_python():
     with pytest.raises(ValueError, match="sample 100"):
         c.feed(rows[:100] + rows[99:], gc, ac, [0.0, 0.0, 0.0])
     assert c.t == t[99]
+    with pytest.raises(ValueError, match="nav_out"):
+        c.feed(rows[100:], gc, ac, [0.0, 0.0, 0.0], (np.empty((99, 4)), np.empty((99, 3))))

@@ -419,6 +419,10 @@ class Strapdown:
         work = np.array([*gyro_comp_rfu, *accel_comp_rfu, *accel_sum_rfu, 0.0, 0.0, 0.0],
                         dtype=float)
         q_out, v_out = _NO_NAV if nav_out is None else nav_out
+        if nav_out is not None and (q_out.shape != (len(rows), 4)
+                                    or v_out.shape != (len(rows), 3)):
+            raise ValueError(f"nav_out must have shapes ({len(rows)}, 4) and ({len(rows)}, 3), "
+                             f"got {q_out.shape} and {v_out.shape}")
         k = _feed(self._s, rows, work, q_out, v_out)
         if k >= 0:
             raise ValueError(f"IMU sample {k} at t={rows[k, 0]!r} does not follow the state "
