@@ -27,7 +27,6 @@ the blended standard deviations (:meth:`ModelBank.std_si`).  A failed candidate 
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -42,10 +41,6 @@ from ..nav import attitude as att
 
 #: Lowest weight of a candidate.
 WEIGHT_FLOOR = 1e-3
-
-#: A placeholder verdict for the per-candidate outputs (the bank's output takes the real one).
-_NO_VERDICT = Verdict(math.nan, math.nan, math.nan, math.nan, math.nan, "")
-
 
 def candidate_params(params: dict) -> dict[str, dict]:
     """Candidate name -> its parameters (``params`` with ``model`` replaced)."""
@@ -137,7 +132,7 @@ class ModelBank:
         self._rows = _common_rows([lp.layout for lp in self.loops])
         self._master = SharedMaster()
         self._best = 0
-        self._cache: tuple[AlignmentOutput, np.ndarray] | None = None
+        self._cache: tuple[dict, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
         #: reused while they are the same objects (free-inertial: :meth:`~.loop.
         #: ErrorStateLoop.estimates`).
@@ -268,15 +263,14 @@ class ModelBank:
             lp.set_params(p)
 
     # ---------------------------------------------------------------- blended outputs
-    def _blended(self) -> tuple[AlignmentOutput, np.ndarray]:
-        """The blended output (placeholder state and verdict) and the best candidate's
-        SI standard deviations with the blended attitude, gyro and accelerometer blocks."""
+    def _blended(self) -> tuple[dict, np.ndarray]:
+        """The blended estimate fields (:meth:`_blend`) and the best candidate's SI standard
+        deviations with the blended attitude, gyro and accelerometer blocks."""
         if self._cache is not None:
             return self._cache
-        w, t = self.weights, self.best.t_prev
         sds = [lp.std_si() for lp in self.loops]
         ests = [lp.estimates(sd) for lp, sd in zip(self.loops, sds)]
-        key = (w, *ests)
+        key = (self.weights, *ests)
         if self._fixed is None or not all(a is b for a, b in zip(self._fixed[0], key)):
             self._fixed = key, self._blend(ests)
         fields, sd_blocks = self._fixed[1]
@@ -284,8 +278,7 @@ class ModelBank:
         L = self.layout
         for block, value in zip((L.attitude, L.gyro_drift, L.accel_bias), sd_blocks):
             sd[block] = value
-        out = self.best.output_with(t, AlignmentState.ALIGNING, "", {}, _NO_VERDICT, fields)
-        self._cache = dataclasses.replace(out, model_weights=self.model_weights), sd
+        self._cache = fields, sd
         return self._cache
 
     def _blend(self, ests: list[dict]) -> tuple[dict, tuple]:
@@ -332,6 +325,5 @@ class ModelBank:
                verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
         """The blended output at ``t`` (module docstring) with the caller's state, reason,
         diagnostics and verdict (``sd``: :meth:`std_si`, already in it)."""
-        return dataclasses.replace(self._blended()[0], t=t, state=state, reason=reason,
-                                   diagnostics=diagnostics, quality=verdict.quality,
-                                   advice=verdict.advice)
+        fields = {**self._blended()[0], "model_weights": self.model_weights}
+        return self.best.output_with(t, state, reason, diagnostics, verdict, fields)

@@ -149,6 +149,8 @@ class ErrorStateLoop:
                               "measurement_noise_source": "parameters"}
         #: (sd, estimates) of :meth:`estimates` while free-inertial.
         self._frozen_estimates: tuple[np.ndarray, dict] | None = None
+        #: (P, master attitude variances, :meth:`std_si`): both replaced, never changed in place.
+        self._sd_of: tuple | None = None
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
@@ -467,9 +469,13 @@ class ErrorStateLoop:
         """The reported standard deviations in SI units: the filter's, the misalignment's
         with the variance of the master attitude it is matched to added (the slave cannot be
         known better than its reference; zero when the master's messages give none)."""
-        sd = np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        P, var = self.filter.P, self._master_att_var
+        if self._sd_of is not None and self._sd_of[0] is P and self._sd_of[1] is var:
+            return self._sd_of[2].copy()                      # neither changed since
+        sd = np.sqrt(np.maximum(np.diag(P), 0.0)) / self._S
         a = self.layout.attitude
-        sd[a] = np.sqrt(sd[a] ** 2 + self._master_att_var)
+        sd[a] = np.sqrt(sd[a] ** 2 + var)
+        self._sd_of = P, var, sd.copy()
         return sd
 
     def _filter_kwargs(self) -> dict:
