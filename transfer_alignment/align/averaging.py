@@ -28,6 +28,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from transfer_alignment.model import residuals
+
 from .sync import slerp
 
 
@@ -47,6 +49,9 @@ class MasterAverage:
         self._prev = (t, q_rfu_enu, v_enu)
         #: (master sample, slave quaternion, slave velocity at its time) of this epoch.
         self.held: list[tuple] = []
+        #: (master sample, its time, previous stamp's (t, q, v), stamp, row) of
+        #: :meth:`hold_row`, waiting for :meth:`rows_fed`.
+        self._waiting: list[tuple] = []
 
     @property
     def t_prev(self) -> float:
@@ -57,18 +62,70 @@ class MasterAverage:
         """(q, v) of the slave navigation at ``t_k`` in [previous stamp, ``t``], from the
         previous slave stamp's and this one's (``t``, ``q``, ``v``); this one's when the
         previous stamp's was not kept (:meth:`skip`)."""
-        t0, q0, v0 = self._prev
         if t_k < t:
             self.interpolating = True
-        if q0 is None or t - t0 <= 0.0 or t_k >= t:
-            return q, v
-        u = max((t_k - t0) / (t - t0), 0.0)
-        return slerp(q0, q, u), (1.0 - u) * v0 + u * v
+        return _between(t_k, *self._prev, t, q, v)
 
     def hold(self, m, q: np.ndarray, v: np.ndarray) -> None:
         """A master sample ``m`` of this epoch with the slave navigation at its time (the
         residual is formed at the epoch, when the master rates of its stamps have come)."""
         self.held.append((m, q, v))
+
+    # The slave navigation not integrated yet (align/loop.py integrates the samples of an
+    # epoch in one call): the stamps' navigation named by its row j of that call.
+    def hold_row(self, m, t_k: float, t: float, j: int) -> None:
+        """:meth:`hold` of ``m`` at ``t_k`` in [previous stamp, ``t``], the navigation at
+        ``t`` that after row ``j`` of the strapdown's next integration (:meth:`rows_fed`)."""
+        if t_k < t:
+            self.interpolating = True
+        self._waiting.append((m, t_k, self._prev, t, j))
+
+    def advance_row(self, t: float, j: int) -> None:
+        """:meth:`advance` to stamp ``t`` with the navigation after row ``j`` to come."""
+        self._prev = (t, j, None)
+
+    @property
+    def waiting(self) -> bool:
+        """True while a navigation named by its row is still to come."""
+        return bool(self._waiting) or isinstance(self._prev[1], int)
+
+    def rows_fed(self, q_rows: np.ndarray, v_rows: np.ndarray) -> None:
+        """The strapdown's quaternion and velocity after each row of the integration the
+        waiting samples named: they are held (in order) as :meth:`slave_at` and
+        :meth:`hold` would have held them."""
+        def nav(prev):
+            t0, j, _ = prev
+            return (t0, q_rows[j], v_rows[j]) if isinstance(j, int) else prev
+
+        for m, t_k, prev, t, j in self._waiting:
+            self.held.append((m, *_between(t_k, *nav(prev), t, q_rows[j], v_rows[j])))
+        self._waiting = []
+        self._prev = nav(self._prev)
+
+    def mean_residual(self, rate_at, slave_rate, C_mount_flu: np.ndarray,
+                      lever_arm_m: np.ndarray, nv: int, attitude: str, residual) -> np.ndarray:
+        """The mean residual (``nv`` velocity rows, 3 attitude rows) of the held samples,
+        formed now (model/residuals.py): each with the master rate ``rate_at(t_k)`` (the
+        pairing's ``master_gyro_at``), ``slave_rate()`` where that is None (FLU rad/s), the
+        mounting ``C_mount_flu`` and the lever arm (m, FLU); ``residual(m, q, v, rate)`` (the
+        numpy residual of one) where the compiled one cannot be formed."""
+        held = self.held
+        n = len(held)
+        q_s, v_s = np.empty((n, 4)), np.empty((n, 3))
+        q_m, v_m, w_m = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+        own = None
+        for k, (m, q, v) in enumerate(held):
+            q_s[k], v_s[k], q_m[k], v_m[k] = q, v, m.q_flu_enu, m.v_enu
+            rate = rate_at(m.t)
+            if rate is None:
+                own = slave_rate() if own is None else own
+            w_m[k] = own if rate is None else rate[0]
+        z = np.empty(nv + 3)
+        if residuals.mean_residual(q_s, v_s, q_m, v_m, w_m, np.ascontiguousarray(C_mount_flu),
+                                   np.ascontiguousarray(lever_arm_m, dtype=float), nv,
+                                   attitude == "euler", z) < 0:
+            return z
+        return sum(residual(m, q, v, w) for (m, q, v), w in zip(held, w_m)) / n
 
     def skip(self, t: float) -> None:
         """Slave stamp ``t`` passed with no master sample and its navigation not read: a master
@@ -79,3 +136,13 @@ class MasterAverage:
     def advance(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """The slave navigation at stamp ``t`` becomes the previous one."""
         self._prev = (t, q, v)
+
+
+def _between(t_k: float, t0: float, q0, v0, t: float, q: np.ndarray, v: np.ndarray):
+    """(q, v) at ``t_k`` in [``t0``, ``t``] between the navigation (``q0``, ``v0``) at ``t0``
+    and (``q``, ``v``) at ``t``: slerp and linear; (``q``, ``v``) at or after ``t``, for an
+    empty interval or without the first (``q0`` None)."""
+    if q0 is None or t - t0 <= 0.0 or t_k >= t:
+        return q, v
+    u = max((t_k - t0) / (t - t0), 0.0)
+    return slerp(q0, q, u), (1.0 - u) * v0 + u * v

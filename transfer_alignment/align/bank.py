@@ -27,10 +27,10 @@ the blended standard deviations (:meth:`ModelBank.std_si`).  A failed candidate 
 """
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
+from scipy.linalg import lapack
 
 from . import params as P
 from .loop import Epoch, ErrorStateLoop
@@ -41,10 +41,6 @@ from ..nav import attitude as att
 
 #: Lowest weight of a candidate.
 WEIGHT_FLOOR = 1e-3
-
-#: A placeholder verdict for the per-candidate outputs (the bank's output takes the real one).
-_NO_VERDICT = Verdict(math.nan, math.nan, math.nan, math.nan, math.nan, "")
-
 
 def candidate_params(params: dict) -> dict[str, dict]:
     """Candidate name -> its parameters (``params`` with ``model`` replaced)."""
@@ -61,9 +57,12 @@ def update_weights(w: np.ndarray, log_lik: np.ndarray, floor: float = WEIGHT_FLO
 
 
 def gaussian_log_lik(nu: np.ndarray, S: np.ndarray) -> float:
-    """log N(nu; 0, S)."""
-    c = np.linalg.cholesky(S)
-    y = np.linalg.solve(c, nu)
+    """log N(nu; 0, S) (LAPACK Cholesky factor and triangular solve: numpy's linalg costs
+    more in its checks than in the arithmetic at these sizes)."""
+    c, info = lapack.dpotrf(S, lower=1, clean=1)
+    if info != 0:
+        raise np.linalg.LinAlgError("innovation covariance not positive definite")
+    y = lapack.dtrtrs(c, nu, lower=1)[0]
     return float(-0.5 * (y @ y) - np.log(np.diag(c)).sum() - 0.5 * len(nu) * math.log(2 * math.pi))
 
 
@@ -76,6 +75,39 @@ def blend(w: np.ndarray, means: list, stds: list) -> tuple[np.ndarray, np.ndarra
     x = (w.reshape(shape) * m).sum(axis=0)
     var = (w.reshape(shape) * (s ** 2 + (m - x) ** 2)).sum(axis=0)
     return x, np.sqrt(var)
+
+
+class SharedMaster:
+    """The master as the candidates read it for master_averaging: they step the same stamps
+    with the same delay, so the samples within a step's window are interpolated once for all
+    (:meth:`within`, per slave step), and the master rate at a held sample's stamp is read
+    once for all (:meth:`rate_at`, per epoch: :meth:`new_epoch`)."""
+
+    def __init__(self):
+        self._buffer = self._rate_source = self._window = None
+        self._rates: dict = {}
+
+    def new_step(self, buffer, rate_source) -> None:
+        """A slave step with the master ``buffer`` (align/sync.py) and the pairing's
+        ``master_gyro_at``."""
+        self._buffer, self._rate_source, self._window = buffer, rate_source, None
+
+    def new_epoch(self) -> None:
+        """Forget the rates read (master rates may have come since)."""
+        self._rates.clear()
+
+    def within(self, t0: float, t1: float) -> list:
+        """``MasterBuffer.within``, once per window and step."""
+        if self._window is None or self._window[0] != (t0, t1):
+            self._window = (t0, t1), self._buffer.within(t0, t1)
+        return self._window[1]
+
+    def rate_at(self, t: float):
+        """``Pairing.master_gyro_at(t)``, once per stamp and epoch."""
+        rates = self._rates
+        if t not in rates:
+            rates[t] = self._rate_source(t)
+        return rates[t]
 
 
 def _common_rows(layouts) -> list[np.ndarray]:
@@ -98,8 +130,9 @@ class ModelBank:
         self.loops = [ErrorStateLoop(p, s, m) for p in cands.values()]
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
+        self._master = SharedMaster()
         self._best = 0
-        self._cache: tuple[AlignmentOutput, np.ndarray] | None = None
+        self._cache: tuple[dict, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
         #: reused while they are the same objects (free-inertial: :meth:`~.loop.
         #: ErrorStateLoop.estimates`).
@@ -183,9 +216,12 @@ class ModelBank:
         return due
 
     def observe_master(self, master, gyro_at) -> None:
-        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master`."""
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master` on the shared
+        master reads (:class:`SharedMaster`)."""
+        shared = self._master
+        shared.new_step(master, gyro_at)
         for lp in self.loops:
-            lp.observe_master(master, gyro_at)
+            lp.observe_master(shared, shared.rate_at)
 
     def nav_finite(self) -> bool:
         return all(lp.nav_finite() for lp in self.loops)
@@ -195,6 +231,7 @@ class ModelBank:
         likelihoods of their innovations; the most probable candidate's Epoch (the first
         failure, named, when one failed)."""
         self._cache = None
+        self._master.new_epoch()
         healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
         for name, ep in zip(self.names, eps):
@@ -226,15 +263,14 @@ class ModelBank:
             lp.set_params(p)
 
     # ---------------------------------------------------------------- blended outputs
-    def _blended(self) -> tuple[AlignmentOutput, np.ndarray]:
-        """The blended output (placeholder state and verdict) and the best candidate's
-        SI standard deviations with the blended attitude, gyro and accelerometer blocks."""
+    def _blended(self) -> tuple[dict, np.ndarray]:
+        """The blended estimate fields (:meth:`_blend`) and the best candidate's SI standard
+        deviations with the blended attitude, gyro and accelerometer blocks."""
         if self._cache is not None:
             return self._cache
-        w, t = self.weights, self.best.t_prev
         sds = [lp.std_si() for lp in self.loops]
         ests = [lp.estimates(sd) for lp, sd in zip(self.loops, sds)]
-        key = (w, *ests)
+        key = (self.weights, *ests)
         if self._fixed is None or not all(a is b for a, b in zip(self._fixed[0], key)):
             self._fixed = key, self._blend(ests)
         fields, sd_blocks = self._fixed[1]
@@ -242,8 +278,7 @@ class ModelBank:
         L = self.layout
         for block, value in zip((L.attitude, L.gyro_drift, L.accel_bias), sd_blocks):
             sd[block] = value
-        out = self.best.output_with(t, AlignmentState.ALIGNING, "", {}, _NO_VERDICT, fields)
-        self._cache = dataclasses.replace(out, model_weights=self.model_weights), sd
+        self._cache = fields, sd
         return self._cache
 
     def _blend(self, ests: list[dict]) -> tuple[dict, tuple]:
@@ -257,11 +292,17 @@ class ModelBank:
         # (mean, std) of every blended quantity of each candidate, blended in one call laid
         # end to end (element by element the same arithmetic as one call each).
         per = [[(e[v], e[s]) for v, s in pairs] + [e["extra"][k] for k in common] for e in ests]
-        x, sd = blend(self.weights, [np.concatenate([np.ravel(m) for m, _ in c]) for c in per],
-                      [np.concatenate([np.ravel(s) for _, s in c]) for c in per])
+        sizes = [np.size(m) for m, _ in per[0]]
+        means, stds = np.empty((len(ests), sum(sizes))), np.empty((len(ests), sum(sizes)))
+        for row, c in enumerate(per):
+            i = 0
+            for (m, sd), k in zip(c, sizes):
+                means[row, i:i + k], stds[row, i:i + k] = m, sd
+                i += k
+        x, sd = blend(self.weights, means, stds)
         blended, i = [], 0
-        for shape in (np.shape(m) for m, _ in per[0]):
-            k = int(np.prod(shape))
+        for (m, _), k in zip(per[0], sizes):
+            shape = np.shape(m)
             blended.append((x[i:i + k].reshape(shape)[()], sd[i:i + k].reshape(shape)[()]))
             i += k
         fields = {}
@@ -284,6 +325,5 @@ class ModelBank:
                verdict: Verdict, sd: np.ndarray) -> AlignmentOutput:
         """The blended output at ``t`` (module docstring) with the caller's state, reason,
         diagnostics and verdict (``sd``: :meth:`std_si`, already in it)."""
-        return dataclasses.replace(self._blended()[0], t=t, state=state, reason=reason,
-                                   diagnostics=diagnostics, quality=verdict.quality,
-                                   advice=verdict.advice)
+        fields = {**self._blended()[0], "model_weights": self.model_weights}
+        return self.best.output_with(t, state, reason, diagnostics, verdict, fields)

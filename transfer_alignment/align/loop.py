@@ -23,7 +23,6 @@ import math
 from typing import NamedTuple
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
@@ -36,36 +35,11 @@ from . import params as P
 from .averaging import MasterAverage
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
 from .noise import measurement_noise, process_noise
+from .reference import mounting_dcm_flu, slave_point
 from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
 from .verdict import Verdict
-
-
-def mounting_dcm_flu(mounting_rpy_deg) -> np.ndarray:
-    """C from slave body to master body (FLU) of a ``mounting_rpy_deg`` (roll, pitch, yaw, deg,
-    applied yaw first about the master's z, then y, then x)."""
-    r, pch, y = (np.asarray(mounting_rpy_deg, dtype=float) * DEG).tolist()
-    return Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
-
-
-def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,
-                lever_arm_m: np.ndarray):
-    """Velocity (ENU) and geodetic position of the slave IMU from the master's, lever arm r
-    (master FLU, m) and master body rate w (FLU, rad/s): v_s = v_m + C_m (w x r),
-    p_s = p_m + C_m r."""
-    r = lever_arm_m
-    if not r.any():
-        return np.asarray(m.v_enu, float), m.lat, m.lon, m.h
-    w = gyro_m_flu
-    w_x_r = np.array([w[1] * r[2] - w[2] * r[1], w[2] * r[0] - w[0] * r[2],
-                      w[0] * r[1] - w[1] * r[0]])
-    v = np.asarray(m.v_enu, float) + C_m_flu @ w_x_r
-    d_enu = C_m_flu @ r
-    r_m, r_n = earth.radii(m.lat)
-    lat = m.lat + d_enu[1] / (r_m + m.h)
-    lon = m.lon + d_enu[0] / ((r_n + m.h) * math.cos(m.lat))
-    return v, lat, lon, m.h + d_enu[2]
 
 
 def state_scale(lat: float, h: float) -> np.ndarray:
@@ -175,6 +149,8 @@ class ErrorStateLoop:
                               "measurement_noise_source": "parameters"}
         #: (sd, estimates) of :meth:`estimates` while free-inertial.
         self._frozen_estimates: tuple[np.ndarray, dict] | None = None
+        #: (P, master attitude variances, :meth:`std_si`): both replaced, never changed in place.
+        self._sd_of: tuple | None = None
 
         C_m_flu = att.dcm_from_quat(m.q_flu_enu)
         C_s_rfu = att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu)
@@ -252,8 +228,13 @@ class ErrorStateLoop:
         RFU, strapdown (nav/strapdown.py ``Strapdown.feed``), the sum of the compensated
         specific force and the latest compensated rate kept for the epoch."""
         rows, self._unfed = self._unfed, []
+        avg = self.average
+        nav = (np.empty((len(rows), 4)), np.empty((len(rows), 3))) if avg.waiting else None
         sums, self._last_gyro_rfu = self._sins.feed(rows, self._gyro_comp_rfu,
-                                                    self._accel_comp_rfu, self._accel_sum_rfu)
+                                                    self._accel_comp_rfu, self._accel_sum_rfu,
+                                                    nav)
+        if nav is not None:
+            avg.rows_fed(*nav)
         sa = self._accel_sum_rfu
         sa[0], sa[1], sa[2] = sums
         self._accel_n += len(rows)
@@ -266,6 +247,12 @@ class ErrorStateLoop:
         masters = master.within(avg.t_prev + d, t + d)
         if not masters and not avg.interpolating:
             avg.skip(t)
+            return
+        if self._unfed:          # its navigation comes with the next integration
+            j = len(self._unfed) - 1
+            for m in masters:
+                avg.hold_row(m, m.t - d, t, j)
+            avg.advance_row(t, j)
             return
         sins = self.sins
         q, v = sins.q, sins.v_enu
@@ -280,13 +267,18 @@ class ErrorStateLoop:
         held = self.average.held
         if not held:
             return z, 1
-        total, how = 0.0, self.params["attitude_measurement"]
-        for m, q_k, v_k in held:
-            gyro = self._gyro_at(m.t)
-            ref = self._reference(m, self._slave_rate_master_flu() if gyro is None else gyro[0])
-            total += aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1],
-                                          ref[2], how)[0]
-        return total / len(held), len(held)
+        L = self.layout
+        return self.average.mean_residual(
+            self._gyro_at, self._slave_rate_master_flu, self._C_mount_flu, self._lever_arm_m,
+            L.meas_velocity.stop - L.meas_velocity.start, self.params["attitude_measurement"],
+            self.residual), len(held)
+
+    def residual(self, m: MasterAt, q_k, v_k, gyro_m_flu) -> np.ndarray:
+        """z (numpy) of the master ``m`` with its rate (FLU rad/s) against the slave attitude
+        ``q_k`` (xyzw RFU -> ENU) and velocity ``v_k`` (ENU m/s) at its time."""
+        ref = self._reference(m, gyro_m_flu)
+        return aug.core_measurement(self.layout, att.dcm_from_quat(q_k), v_k, ref[1], ref[2],
+                                    self.params["attitude_measurement"])[0]
 
     def nav_finite(self) -> bool:
         """The strapdown's attitude, velocity and position all finite."""
@@ -377,9 +369,13 @@ class ErrorStateLoop:
         C_m_flu, C_ref_rfu, v_ref, lat_ref, lon_ref, h_ref = self._reference(m, gyro_m_flu)
         # The states describe the strapdown as it runs (corrected by feedback or not).
         L = self.layout
-        z, H = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                                    p["attitude_measurement"])
-        z, n_mean = self.averaged_residual(z) if p["master_averaging"] else (z, 1)
+        how = p["attitude_measurement"]
+        if p["master_averaging"] and self.average.held:     # z the held samples' mean
+            (z, n_mean), H = self.averaged_residual(None), aug.core_measurement_matrix(
+                L, C_ref_rfu, how)
+        else:
+            (z, H), n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                                  how), 1
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
             p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
@@ -473,9 +469,13 @@ class ErrorStateLoop:
         """The reported standard deviations in SI units: the filter's, the misalignment's
         with the variance of the master attitude it is matched to added (the slave cannot be
         known better than its reference; zero when the master's messages give none)."""
-        sd = np.sqrt(np.maximum(np.diag(self.filter.P), 0.0)) / self._S
+        P, var = self.filter.P, self._master_att_var
+        if self._sd_of is not None and self._sd_of[0] is P and self._sd_of[1] is var:
+            return self._sd_of[2].copy()                      # neither changed since
+        sd = np.sqrt(np.maximum(np.diag(P), 0.0)) / self._S
         a = self.layout.attitude
-        sd[a] = np.sqrt(sd[a] ** 2 + self._master_att_var)
+        sd[a] = np.sqrt(sd[a] ** 2 + var)
+        self._sd_of = P, var, sd.copy()
         return sd
 
     def _filter_kwargs(self) -> dict:
