@@ -22,16 +22,19 @@
     # how much older the master data are than their stamps say, s.
     # Range [0, 10]. Fixed after start-up.
     master_latency_s: 0.0
-    # adaptation constant zeta of Eq. 52 (larger: xi larger, closer to Kalman).
+    # adaptation constant zeta of Eq. 52 (larger: xi larger, closer to Kalman; at 1000 the
+    # H-infinity term takes about 1 % of the information of the widest state direction while the
+    # innovations are as expected, and acts when they grow tenfold or more).
     # Range (0, 1e+12]. Live: may change while running.
-    zeta: 50.0
+    zeta: 1000.0
     # gain coefficient sigma of the compensation, Eq. 47.
     # Range (0, 1e+06]. Live: may change while running.
     sigma: 1.0
     # lower bound of the adaptive xi (in the units L gives; a bound above sqrt(lambda_max) of
-    # Eq. 51 holds xi where the H-infinity term is negligible).
+    # Eq. 51, e.g. 0.5 with L = I on SI states, holds xi where the H-infinity term is
+    # negligible).
     # Range (0, 1e+12]. Live: may change while running.
-    xi_min: 0.5
+    xi_min: 1.0e-06
     # upper bound of the adaptive xi.
     # Range (0, 1e+12]. Live: may change while running.
     xi_max: 1000.0
@@ -48,9 +51,9 @@
     # One of: innovation | whitened | identity. Fixed after start-up.
     innovation_weight: innovation
     # adaptive filter only: sage_husa estimates the diagonal of R from the innovations (fading
-    # memory, gated, floor at the nominal R); none uses the nominal R (the paper).
+    # memory, gated, floor at the nominal R); none uses the nominal R (the paper's filter).
     # One of: sage_husa | none. Fixed after start-up.
-    noise_adaptation: none
+    noise_adaptation: sage_husa
     # fading memory of the noise estimate, s.
     # Range (0, 1e+06]. Fixed after start-up.
     noise_memory_s: 10.0

@@ -102,13 +102,15 @@ PARAMETERS: tuple[Param, ...] = (
     Param("master_latency_s", 0.0, "float", "how much older the master data are than their "
           "stamps say, s", 0.0, 10.0),
     # --- adaptive H-infinity --------------------------------------------------------------
-    Param("zeta", 50.0, "float", "adaptation constant zeta of Eq. 52 (larger: xi larger, "
-          "closer to Kalman)", 0.0, 1e12, live=True, open_low=True),
+    Param("zeta", 1000.0, "float", "adaptation constant zeta of Eq. 52 (larger: xi larger, "
+          "closer to Kalman; at 1000 the H-infinity term takes about 1 % of the information "
+          "of the widest state direction while the innovations are as expected, and acts when "
+          "they grow tenfold or more)", 0.0, 1e12, live=True, open_low=True),
     Param("sigma", 1.0, "float", "gain coefficient sigma of the compensation, Eq. 47", 0.0, 1e6,
           live=True, open_low=True),
-    Param("xi_min", 0.5, "float", "lower bound of the adaptive xi (in the units L gives; "
-          "a bound above sqrt(lambda_max) of Eq. 51 holds xi where the H-infinity term is "
-          "negligible)", 0.0, 1e12, live=True, open_low=True),
+    Param("xi_min", 1e-6, "float", "lower bound of the adaptive xi (in the units L gives; "
+          "a bound above sqrt(lambda_max) of Eq. 51, e.g. 0.5 with L = I on SI states, holds "
+          "xi where the H-infinity term is negligible)", 0.0, 1e12, live=True, open_low=True),
     Param("xi_max", 1e3, "float", "upper bound of the adaptive xi", 0.0, 1e12, live=True,
           open_low=True),
     Param("compensation_exponent", 2.0, "float", "p in C_P = xi^-p P_z of Eq. 48 (the OCR lost "
@@ -120,9 +122,10 @@ PARAMETERS: tuple[Param, ...] = (
           "innovation (S^-1, the normalised innovation square, chi^2 with m degrees of "
           "freedom when the filter is consistent), whitened (R^-1) or identity (the literal "
           "Delta^T Delta, SI units)", choices=("innovation", "whitened", "identity")),
-    Param("noise_adaptation", "none", "str", "adaptive filter only: sage_husa estimates "
-          "the diagonal of R from the innovations (fading memory, gated, floor at the nominal "
-          "R); none uses the nominal R (the paper)", choices=("sage_husa", "none")),
+    Param("noise_adaptation", "sage_husa", "str", "adaptive filter only: sage_husa "
+          "estimates the diagonal of R from the innovations (fading memory, gated, floor at "
+          "the nominal R); none uses the nominal R (the paper's filter)",
+          choices=("sage_husa", "none")),
     Param("noise_memory_s", 10.0, "float", "fading memory of the noise estimate, s",
           0.0, 1e6, open_low=True),
     Param("noise_gate", 5.0, "float", "innovations beyond this many standard deviations "
