@@ -23,8 +23,8 @@
     # Range [0, 10]. Fixed after start-up.
     master_latency_s: 0.0
     # adaptation constant zeta of Eq. 52 (larger: xi larger, closer to Kalman; at 1000 the
-    # H-infinity term takes about 1 % of the information of the widest state direction while the
-    # innovations are as expected, and acts when they grow tenfold or more).
+    # H-infinity term takes 1 % or less of the information of the widest state direction while
+    # the innovations are as expected, and acts when they grow tenfold or more).
     # Range (0, 1e+12]. Live: may change while running.
     zeta: 1000.0
     # gain coefficient sigma of the compensation, Eq. 47.
@@ -58,7 +58,7 @@
     # Range (0, 1e+06]. Fixed after start-up.
     noise_memory_s: 10.0
     # innovations beyond this many standard deviations count as this many in the noise estimate
-    # (outlier gate).
+    # and in Eq. 52 with the innovation weight (outlier gate).
     # Range (0, 1000]. Fixed after start-up.
     noise_gate: 5.0
     # largest noise variance estimate as a multiple of the nominal one.

@@ -178,17 +178,26 @@ def test_xi_to_infinity_with_noise_adaptation_is_the_kalman_filter_fed_the_same_
     assert f.R[0, 0] > 0.02                      # it did adapt (noise 0.09 against 0.01)
 
 
-def test_xi_falls_when_the_normalised_innovation_grows():
+def test_xi_falls_when_the_normalised_innovation_grows_up_to_the_gate():
     rng, _, _, H = observed_system(6)
     P, R = random_spd(rng, N), 0.1 * np.eye(M)
     delta = rng.normal(size=M)
-    xis = []
-    for scale in (0.1, 1.0, 10.0, 100.0):
+    nis1 = delta @ inv(H @ P @ H.T + R) @ delta
+    cap = 5.0 ** 2 * M                           # noise_gate 5, M measurements
+    xis, below = [], []
+    for scale in (0.1, 1.0, 10.0, 100.0, 1000.0):
         f = AdaptiveHInfFilter(np.zeros(N), P, zeta=50.0, xi_min=1e-9, xi_max=1e9,
-                               innovation_weight="innovation")
+                               innovation_weight="innovation", noise_gate=5.0)
         d = f.update(scale * delta, H, R)
-        nis = scale ** 2 * delta @ inv(H @ P @ H.T + R) @ delta
-        assert d.phi == pytest.approx(50.0 / (N * nis), rel=1e-10)
+        nis = scale ** 2 * nis1
+        assert d.normalised_innovation_sq == pytest.approx(nis, rel=1e-10)
+        assert d.phi == pytest.approx(50.0 / (N * min(nis, cap)), rel=1e-10)
         xis.append(d.xi)
-    assert xis[0] > xis[1] > xis[2] > xis[3]
-    assert xis[0] / xis[3] > 10.0
+        below.append(nis < cap)
+    # Smaller with every larger innovation below the gate, then held: a fault does not take
+    # xi to the edge of condition (33).
+    assert below[:2] == [True, True] and below[-2:] == [False, False]
+    k = below.index(False)
+    assert all(a > b for a, b in zip(xis[:k], xis[1:k + 1]))
+    assert xis[k] == pytest.approx(xis[-1], rel=1e-12)
+    assert xis[0] / xis[-1] > 10.0

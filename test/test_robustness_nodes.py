@@ -342,7 +342,7 @@ def test_bad_live_changes_are_refused_naming_the_parameter(rig, make_node):
         return future.result().results[0]
 
     for name, value in [("divergence_window_s", 0.0), ("max_clock_offset_s", -2.0),
-                        ("xi_max", 0.1), ("time_jump_confirm_s", "soon")]:
+                        ("xi_max", 1e-7), ("time_jump_confirm_s", "soon")]:
         result = set_(name, value)
         assert not result.successful and name in result.reason, (name, result.reason)
     fixed = set_("master_clock_offset_s", 1.0)

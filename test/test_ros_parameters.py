@@ -98,7 +98,8 @@ def test_bad_live_value_and_aligner_refusal_leave_everything_unchanged(make_node
     assert not bad.successful and "xi" in bad.reason
     refused = node.set_parameters([Parameter("zeta", value=10.0)])[0]
     assert not refused.successful and "not now" in refused.reason
-    assert prm["zeta"] == 50.0 and node.get_parameter("zeta").value == 50.0
+    zeta = P.param("zeta").default
+    assert prm["zeta"] == zeta and node.get_parameter("zeta").value == zeta
 
 
 def test_node_only_parameters_declared_validated_and_forwarded(make_node):

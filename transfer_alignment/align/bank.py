@@ -234,6 +234,14 @@ class ModelBank:
         self._master.new_epoch()
         healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
+        weigh = m is not None and not self.free_inertial and not any(ep.coasted for ep in eps)
+        ll = np.zeros(len(eps))
+        for i, (lp, r, ep) in enumerate(zip(self.loops, self._rows, eps)):
+            if weigh and not ep.failure:
+                try:
+                    ll[i] = gaussian_log_lik(lp.innovation[r], lp.innovation_cov[np.ix_(r, r)])
+                except np.linalg.LinAlgError as err:     # its P no longer a covariance
+                    eps[i] = ep._replace(failure=("filter_failures_numerical", str(err)))
         for name, ep in zip(self.names, eps):
             if ep.failure:
                 # The last healthy state is the bank's: the epoch before, for every candidate.
@@ -241,9 +249,7 @@ class ModelBank:
                     lp.healthy = h
                 key, reason = ep.failure
                 return ep._replace(failure=(key, f"{name}: {reason}"))
-        if m is not None and not self.free_inertial and not any(ep.coasted for ep in eps):
-            ll = np.array([gaussian_log_lik(lp.innovation[r], lp.innovation_cov[np.ix_(r, r)])
-                           for lp, r in zip(self.loops, self._rows)])
+        if weigh:
             self.weights = update_weights(self.weights, ll)
             self._best = int(np.argmax(self.weights))
         return eps[self._best]

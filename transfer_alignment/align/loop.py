@@ -334,7 +334,7 @@ class ErrorStateLoop:
             self.healthy = (self.filter.x.copy(), self.filter.P.copy())
             updated = m is not None and self.last_diag is not None
             out = Epoch(None, coasted,
-                        self.last_diag.normalised_innovation_sq if updated else math.nan,
+                        self.last_nis if updated else math.nan,
                         math.atan2(-C[0, 1], C[1, 1]), f_enu, rates)
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
@@ -398,8 +398,8 @@ class ErrorStateLoop:
             sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
         else:
             sins.set_vertical(h_ref, float(v_ref[2]))
-        nis = (nominal_nis(diag, Hs, R) if getattr(self.filter, "noise_adaptation", "none")
-               != "none" else diag.normalised_innovation_sq)
+        self.last_nis = nis = (nominal_nis(diag, Hs, R) if getattr(
+            self.filter, "noise_adaptation", "none") != "none" else diag.normalised_innovation_sq)
         failure = self._health() or self._consistency.check(t, diag, p, nis)
         if failure:
             return failure

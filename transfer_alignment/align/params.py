@@ -103,7 +103,7 @@ PARAMETERS: tuple[Param, ...] = (
           "stamps say, s", 0.0, 10.0),
     # --- adaptive H-infinity --------------------------------------------------------------
     Param("zeta", 1000.0, "float", "adaptation constant zeta of Eq. 52 (larger: xi larger, "
-          "closer to Kalman; at 1000 the H-infinity term takes about 1 % of the information "
+          "closer to Kalman; at 1000 the H-infinity term takes 1 % or less of the information "
           "of the widest state direction while the innovations are as expected, and acts when "
           "they grow tenfold or more)", 0.0, 1e12, live=True, open_low=True),
     Param("sigma", 1.0, "float", "gain coefficient sigma of the compensation, Eq. 47", 0.0, 1e6,
@@ -129,7 +129,8 @@ PARAMETERS: tuple[Param, ...] = (
     Param("noise_memory_s", 10.0, "float", "fading memory of the noise estimate, s",
           0.0, 1e6, open_low=True),
     Param("noise_gate", 5.0, "float", "innovations beyond this many standard deviations "
-          "count as this many in the noise estimate (outlier gate)", 0.0, 1e3, open_low=True),
+          "count as this many in the noise estimate and in Eq. 52 with the innovation weight "
+          "(outlier gate)", 0.0, 1e3, open_low=True),
     Param("noise_ceiling", 1e4, "float", "largest noise variance estimate as a multiple of "
           "the nominal one", 1.0, 1e12),
     Param("noise_colour", False, "bool", "inflate the noise estimate by the innovations' "

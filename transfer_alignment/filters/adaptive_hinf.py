@@ -15,7 +15,10 @@ Each update, with prior (x, P), measurement z = H x + v, cov(v) = R and L = diag
    measurement's units: SI in the aligner); 'innovation' for S^-1, S = H P H^T + R the
    innovation covariance, so that Delta^T W Delta is the normalised innovation square, chi^2
    with m degrees of freedom (mean m) when the filter is consistent and larger when the
-   innovations outgrow what the filter expects.  Only this last reading compares the
+   innovations outgrow what the filter expects; it is read up to g^2 m (g = ``noise_gate``):
+   beyond that the innovation is a fault for the aligner's divergence check, and Eq. 51 with
+   phi -> 0 would take xi to the edge of (33), where the posterior's widest direction grows
+   by 1 / (1 - (1 + phi)^-2) without bound.  Only this last reading compares the
    innovation with what it should be: with R^-1 the prior's share H P H^T (large early in the
    alignment) counts as disturbance, with I the units decide.  Delta^T W Delta = 0 gives
    phi = inf (xi at its upper bound).  For a consistent filter phi is of the order
@@ -179,13 +182,16 @@ class AdaptiveHInfFilter(Filter):
 
     def _phi(self, innovation: np.ndarray, iR: np.ndarray, nis: float) -> float:
         """Eq. 52: zeta / (N Delta^T W Delta), ``iR`` the inverse Cholesky factor of R,
-        ``nis`` = Delta^T S^-1 Delta; inf when Delta^T W Delta = 0."""
+        ``nis`` = Delta^T S^-1 Delta (read up to g^2 m, g = ``noise_gate``); inf when
+        Delta^T W Delta = 0."""
         W = self.innovation_weight
         if W is None:
             u = iR @ innovation
             q = float(u @ u)
+        elif W == "innovation":
+            q = min(nis, self._noise.gate ** 2 * len(innovation))
         elif isinstance(W, str):
-            q = nis if W == "innovation" else float(innovation @ innovation)
+            q = float(innovation @ innovation)
         else:
             q = float(innovation @ W @ innovation)
         return self.zeta / (self.n * q) if q > 0.0 else math.inf
