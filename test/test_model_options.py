@@ -384,8 +384,8 @@ def test_delay_state_finds_an_unknown_master_latency(model):
     out, delay, _ = _align(flight, master_latency_s=0.0, estimate_delay=True, model=model)
     latency, latency_sd = out[k].extra["master_latency_s"]
     assert abs(latency - 0.05) < 0.002 and abs(latency - 0.05) < 3 * latency_sd
-    # Without the delay state: 0.68' with the adaptive filter's Sage-Husa R (2' and more with
-    # the nominal R), against 0.1' with it.
+    # Without the delay state: 0.68' with today's adaptive defaults (above 2' with the former
+    # nominal R, zeta 50 and xi_min 0.5), against 0.1' with it.
     assert _max(paper.attitude_enu[k], ARCMIN) > 0.5
     assert _max(delay.attitude_enu[k], ARCMIN) < 0.1
     assert _max(delay.gyro_bias_flu[k], DEG_H) < 0.2
