@@ -120,17 +120,30 @@ def input_topics(types: Mapping[str, str], namespace: str = "/",
 # ---------------------------------------------------------------------------- the run
 def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple[str, int, Any]]:
     """``(bag topic, log time ns, message)`` of the topics ``types`` ({bag topic: msgtype}) of
-    an open reader in log-time order; IMU and odometry decoded in bulk a batch at a time
+    an open reader in log-time order.  IMU messages are decoded and checked a batch at a time
+    (cdr.imu_columns, convert.imu_fields_many): each one that passes ``convert.check_imu``
+    comes as its ``convert.ImuFields``, the others as messages; odometry is decoded in bulk
     (cdr.BULK), anything else one by one (cdr.decoder).  BagError naming the first corrupt
     message (of bag ``source``); the messages before it are delivered."""
+    from transfer_alignment.ros.convert import imu_fields_many
+
     from . import cdr
 
     ts = io.typestore()
     one = {topic: cdr.decoder(msgtype, ts) for topic, msgtype in types.items()}
     bulk = {topic: cdr.BULK[msgtype] for topic, msgtype in types.items() if msgtype in cdr.BULK}
+    imus = [topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"]
     n = 0
     for batch in io.message_batches(reader, list(types)):
         decoded = {}
+        for topic in imus:
+            raws = [raw for t, _, raw in batch if t == topic]
+            try:
+                columns = cdr.imu_columns(raws) if raws else None
+                if columns is not None:
+                    decoded[topic] = iter(imu_fields_many(*columns))
+            except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
+                pass
         for topic, many in bulk.items():
             raws = [raw for t, _, raw in batch if t == topic]
             try:
@@ -143,14 +156,27 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
             n += 1
             it = decoded.get(topic)
             if it is not None:
-                yield topic, log_ns, next(it)
-                continue
+                msg = next(it)
+                if msg is not None:
+                    yield topic, log_ns, msg
+                    continue
             try:
                 msg = one[topic](raw)
             except Exception as err:  # noqa: BLE001 - a corrupt message payload
                 raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) is "
                                f"corrupt ({io.describe(err)})") from None
             yield topic, log_ns, msg
+
+
+def _imu_handler(on_msg, on_fields):
+    """The intake's handler of an IMU topic for :func:`decoded_messages`' items: ``on_fields``
+    for a ``convert.ImuFields``, ``on_msg`` for a message."""
+    from transfer_alignment.ros.convert import ImuFields
+
+    def handle(msg):
+        return on_fields(msg) if type(msg) is ImuFields else on_msg(msg)
+
+    return handle
 
 
 class SummaryOutputs:
@@ -250,8 +276,10 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         # Without shadows the bare aligner (SideBySide's fan-out costs 2 % of the run).
         aligner = SideBySide(params, shadows) if shadows else Aligner(params)
         intake = MessageIntake(aligner, node_params)
-        handler = {"slave/imu": intake.on_slave_imu, "master/odometry": intake.on_master_odometry,
-                   "master/fix": intake.on_master_fix, "master/imu": intake.on_master_imu}
+        handler = {"slave/imu": _imu_handler(intake.on_slave_imu, intake.on_slave_imu_fields),
+                   "master/odometry": intake.on_master_odometry,
+                   "master/fix": intake.on_master_fix,
+                   "master/imu": _imu_handler(intake.on_master_imu, intake.on_master_imu_fields)}
         handle_of = {bag: handler[c] for bag, c in by_bag.items()}
         builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
                                 node_params["slave_frame"], params["filter"],

@@ -7,9 +7,9 @@ apart from their frame-id strings, so one ``struct.unpack_from`` of all their do
 slotted objects do it in a few microseconds.  The objects carry the message field names that
 the intake (ros/intake.py, ros/convert.py) reads, covariances as tuples; anything else (other
 types, big-endian or XCDR2 encapsulation) goes through rosbags (:func:`decoder`).  A batch of
-IMU or odometry payloads of one layout (an mcap chunk's) decodes together (:data:`BULK`); that
-saves about 5 % of reading + decoding only, as the objects the intake reads, built one per
-message either way, cost most.
+odometry payloads of one layout (an mcap chunk's) decodes together (:data:`BULK`); a batch of
+IMU payloads becomes columns (:func:`imu_columns`) that the intake checks and converts without
+a message object (ros/convert.imu_fields_many), as the objects cost most.
 
 Encoding: ``rclpy.serialization.serialize_message`` takes 10-150 us per output message (the
 status with its key/values the most); :func:`encoder` packs the output types of the contract
@@ -308,18 +308,18 @@ def _block(d: np.ndarray, lo: int, hi: int) -> list:
     return [tuple(r) for r in d[:, lo:hi].tolist()]
 
 
-def _stamps(a: np.ndarray) -> tuple[list, list]:
-    """sec, nanosec of every row's header."""
+def _stamps(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """sec, nanosec of every row's header (integer arrays)."""
     st = np.ascontiguousarray(a[:, 4:12])
-    return st[:, :4].view("<i4")[:, 0].tolist(), st[:, 4:].view("<u4")[:, 0].tolist()
+    return st[:, :4].view("<i4")[:, 0], st[:, 4:].view("<u4")[:, 0]
 
 
-def imu_many(raws: list[bytes]) -> Iterator[Imu] | None:
-    """:func:`imu` of little-endian CDR payloads of one layout (the same frame id) decoded
-    together: one numpy view instead of an unpack per message, the covariances of the whole
-    batch shared when they do not change, the objects built as they are consumed (alive all
-    at once they cost more in allocation and garbage collection than the unpacking saves);
-    None for payloads that differ in layout (decode those one by one)."""
+def imu_columns(raws: list[bytes]) -> tuple | None:
+    """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id) as
+    columns, for ros/convert.imu_fields_many: (frame id, sec, nanosec (integer arrays), the
+    37 doubles of each message (N, 37), (the rate covariances, the specific-force
+    covariances): a tuple per message, the same tuple for the whole batch when its bits do
+    not change); None for payloads that differ in layout (decode those one by one)."""
     first = raws[0]
     if first[:2] != _CDR_LE:
         return None
@@ -329,18 +329,15 @@ def imu_many(raws: list[bytes]) -> Iterator[Imu] | None:
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
-    frame = first[16:end - 1].decode()
-    secs, nsecs = _stamps(a)
-    v = d[:, [0, 1, 2, 3, 13, 14, 15, 25, 26, 27]].tolist()
-    return (Imu(Header(Time(s, ns), frame), Quaternion(r[0], r[1], r[2], r[3]), oc,
-                Vector3(r[4], r[5], r[6]), gc, Vector3(r[7], r[8], r[9]), ac)
-            for s, ns, r, oc, gc, ac in zip(secs, nsecs, v, _block(d, 4, 13), _block(d, 16, 25),
-                                            _block(d, 28, 37)))
+    return (first[16:end - 1].decode(), *_stamps(a), d, (_block(d, 16, 25), _block(d, 28, 37)))
 
 
 def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
-    """:func:`odometry` of little-endian CDR payloads of one layout decoded together (as
-    :func:`imu_many`); None for payloads that differ in layout."""
+    """:func:`odometry` of little-endian CDR payloads of one layout decoded together: one
+    numpy view instead of an unpack per message, the covariances of the whole batch shared
+    when they do not change, the objects built as they are consumed (alive all at once they
+    cost more in allocation and garbage collection than the unpacking saves); None for
+    payloads that differ in layout (decode those one by one)."""
     first = raws[0]
     if first[:2] != _CDR_LE:
         return None
@@ -351,7 +348,7 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
-    secs, nsecs = _stamps(a)
+    secs, nsecs = (x.tolist() for x in _stamps(a))
     v = d[:, [0, 1, 2, 3, 4, 5, 6, 43, 44, 45, 46, 47, 48]].tolist()
     frame = header.frame_id
     return (Odometry(Header(Time(s, ns), frame), child,
@@ -364,7 +361,6 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
 
 #: Bulk decoders of the input types whose payloads repeat one layout.
 BULK: dict[str, Callable[[list], Iterator | None]] = {
-    "sensor_msgs/msg/Imu": imu_many,
     "nav_msgs/msg/Odometry": odometry_many,
 }
 

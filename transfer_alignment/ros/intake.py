@@ -114,16 +114,22 @@ class MessageIntake:
     # ------------------------------------------------------------------ inputs
     def on_slave_imu(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/Imu of the slave."""
-        header = msg.header
         reason = C.check_imu(msg)
-        if not reason and (SLAVE_IMU, "frame_id", header.frame_id) not in self._frames_ok:
-            reason = self._frame_reason(SLAVE_IMU, "frame_id", header.frame_id)
         if reason:
             self.counters[SLAVE_IMU].reject(reason)
             return []
-        sample = C.imu_from_msg(msg, self._slave_frd)
-        st = header.stamp
-        self._last_ns[SLAVE_IMU] = st.sec * C.NS_PER_S + st.nanosec
+        return self.on_slave_imu_fields(C.imu_fields(msg))
+
+    def on_slave_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
+        """:meth:`on_slave_imu` of a message that passed ``convert.check_imu``, given as its
+        ``convert.ImuFields`` (align-bag decodes and checks the IMU messages in bulk)."""
+        if (SLAVE_IMU, "frame_id", f.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(SLAVE_IMU, "frame_id", f.frame_id)
+            if reason:
+                self.counters[SLAVE_IMU].reject(reason)
+                return []
+        sample = C.imu_from_fields(f, self._slave_frd)
+        self._last_ns[SLAVE_IMU] = f.ns
         return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
                                self.aligner.add_slave_imu, sample)[0]
 
@@ -142,15 +148,22 @@ class MessageIntake:
 
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/Imu of the master (body rate for the lever-arm term)."""
-        p = self.params
         reason = C.check_imu(msg)
-        if not reason and (MASTER_IMU, "frame_id", msg.header.frame_id) not in self._frames_ok:
-            reason = self._frame_reason(MASTER_IMU, "frame_id", msg.header.frame_id)
         if reason:
             self.counters[MASTER_IMU].reject(reason)
             return []
-        sample = C.imu_from_msg(msg, p["master_ned"])
-        self._last_ns[MASTER_IMU] = C.stamp_to_ns(msg.header.stamp)
+        return self.on_master_imu_fields(C.imu_fields(msg))
+
+    def on_master_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
+        """:meth:`on_master_imu` of a message that passed ``convert.check_imu``, given as its
+        ``convert.ImuFields``."""
+        if (MASTER_IMU, "frame_id", f.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(MASTER_IMU, "frame_id", f.frame_id)
+            if reason:
+                self.counters[MASTER_IMU].reject(reason)
+                return []
+        sample = C.imu_from_fields(f, self.params["master_ned"])
+        self._last_ns[MASTER_IMU] = f.ns
         return self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
                                self.aligner.add_master_imu, sample)[0]
 
