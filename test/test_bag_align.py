@@ -11,7 +11,7 @@ import pytest
 from test_bag_roundtrip import read_back
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.align.types import AlignmentState
-from transfer_alignment.bag import align, demo_bag, io, make
+from transfer_alignment.bag import align, cdr, demo_bag, io, make
 from transfer_alignment.eval import metrics
 from transfer_alignment.eval.run import installation_params
 from transfer_alignment.sim import simulate
@@ -156,3 +156,72 @@ def test_streamed_outputs_give_the_same_summary_and_the_same_bag(demo, tmp_path)
         with io.open_bag(tmp_path / name) as reader:
             raw.append(list(io.messages(reader)))
     assert raw[0] == raw[1] and len(raw[0]) > 1000
+
+
+def test_imus_checked_in_bulk_give_what_the_intake_gives_message_by_message(demo, tmp_path):
+    """align-bag decodes and checks the IMU messages a chunk at a time (cdr.imu_columns,
+    convert.imu_fields_many); on the demo bag with refused slave and master IMU messages
+    scattered in (a NaN rate, a rate covariance marked -1, a sum that overflows, a frame id
+    that changes for one message, a negative stamp) its outputs and the intake's counters
+    are those of the intake fed the messages one by one."""
+    from rclpy.serialization import deserialize_message, serialize_message
+    from sensor_msgs.msg import Imu
+
+    from transfer_alignment.ros.intake import MessageIntake
+
+    bag, _, result, _ = demo
+
+    def spoil(k, msg):
+        kind = k % 4
+        if k == 5:      # once: its chunk is decoded message by message (another layout)
+            msg.header.frame_id = msg.header.frame_id[:-1] + "X"
+        elif kind == 0:
+            msg.angular_velocity.x = math.nan
+        elif kind == 1:
+            msg.angular_velocity_covariance[0] = -1.0
+        elif kind == 2:
+            msg.angular_velocity.x = msg.linear_acceleration.z = 1e308
+        else:
+            msg.header.stamp.sec = -1
+
+    spoilt = tmp_path / "spoilt"
+    with io.open_bag(bag) as reader:
+        types = io.topic_types(reader)
+        with io.BagWriter(spoilt) as out:
+            conns = {t: out.add_topic(t, types[t]) for t in types}
+            k = 0
+            for topic, log_ns, raw in io.messages(reader):
+                if types[topic] == "sensor_msgs/msg/Imu":
+                    k += 1
+                    if k % 97 == 0:
+                        msg = deserialize_message(raw, Imu)
+                        spoil(k // 97, msg)
+                        raw = serialize_message(msg)
+                out.write_raw(conns[topic], log_ns, raw)
+    bulk = align.align_bag(spoilt, tmp_path / "aligned", result.params, result.node_params)
+    with io.open_bag(spoilt) as reader:
+        kinds = [type(m).__name__ for topic, _, m in align.decoded_messages(reader, types, bag)
+                 if types[topic] == "sensor_msgs/msg/Imu"]
+    assert kinds.count("ImuFields") > 0.8 * len(kinds) and kinds.count("Imu") > 100
+
+    intake = MessageIntake(Aligner(result.params), result.node_params)
+    handler = {"/slave/imu": intake.on_slave_imu, "/master/odometry": intake.on_master_odometry,
+               "/master/fix": intake.on_master_fix, "/master/imu": intake.on_master_imu}
+    decode = {t: cdr.decoder(types[t], io.typestore()) for t in types}
+    outs = []
+    with io.open_bag(spoilt) as reader:
+        for topic, _, raw in io.messages(reader):
+            if topic in handler:
+                outs += handler[topic](decode[topic](raw))
+    outs += intake.flush()
+    for topic, counters in intake.counters.items():
+        got = bulk.intake.counters[topic]
+        assert (got.received, got.rejected) == (counters.received, counters.rejected), topic
+    rejected = intake.counters["slave/imu"].rejected
+    assert {"not finite", "not provided", "bad frame", "bad stamp"} <= set(rejected)
+    assert intake.counters["master/imu"].rejected_total > 0
+    assert len(bulk.outputs) == len(outs) > 100
+    for a, b in zip(bulk.outputs, outs):
+        assert a.t == b.t and a.state == b.state
+        assert np.array_equal(a.phi_enu, b.phi_enu) and np.array_equal(a.gyro_bias_flu,
+                                                                        b.gyro_bias_flu)

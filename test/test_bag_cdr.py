@@ -1,6 +1,8 @@
 """The bag commands' fast CDR against the two reference implementations: decoded inputs equal
 rosbags' deserialisation of rclpy's bytes, field by field; encoded outputs deserialise with
 rclpy (and rosbags) to the very message encoded."""
+import math
+
 import numpy as np
 import pytest
 from builtin_interfaces.msg import Time
@@ -14,6 +16,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 from std_msgs.msg import Float64
 
 from transfer_alignment.bag import cdr, io
+from transfer_alignment.ros import convert as C
 
 FLOATS = st.floats(allow_nan=False, width=64)
 TEXT = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",),
@@ -135,27 +138,61 @@ BATCH_VALUES = st.lists(FLOATS | st.sampled_from([0.0, -0.0, 1.0]), min_size=85,
 @given(st.lists(st.tuples(STAMPS, BATCH_VALUES), min_size=1, max_size=6), TEXT, TEXT,
        st.booleans())
 def test_bulk_decoding_equals_decoding_one_by_one(items, frame, child, constant_covariance):
-    """A batch of one layout (the same frame ids), covariances constant over the batch (shared
-    by the bulk decoder) or not."""
+    """A batch of odometry of one layout (the same frame ids), covariances constant over the
+    batch (shared by the bulk decoder) or not."""
     if constant_covariance:
         v0 = items[0][1]
         items = [(stamp, v[:4] + v0[4:13] + v[13:16] + v0[16:25] + v[25:28] + v0[28:43]
                   + v[43:49] + v0[49:85]) for stamp, v in items]
-    _bulk_equals_one_by_one([_imu(stamp, frame, v[:37]) for stamp, v in items],
-                            "sensor_msgs/msg/Imu")
     _bulk_equals_one_by_one([_odometry(stamp, frame, child, v) for stamp, v in items],
                             "nav_msgs/msg/Odometry")
+
+
+#: IMU values with what check_imu refuses (or whose sum overflows), -0.0 and REP-145's -1.
+IMU_VALUES = st.lists(FLOATS | st.sampled_from([0.0, -0.0, -1.0, math.nan, math.inf, -math.inf,
+                                                1e308]), min_size=37, max_size=37)
+
+
+@SETTINGS
+@given(st.lists(st.tuples(STAMPS, IMU_VALUES), min_size=1, max_size=8), TEXT, st.booleans())
+def test_imu_columns_give_the_fields_of_each_message(items, frame, constant_covariance):
+    """The bulk IMU path (cdr.imu_columns -> convert.imu_fields_many) against the message
+    path (cdr.imu -> convert.check_imu, convert.imu_fields): where it gives fields, the message
+    passes check_imu and its fields are the same bit for bit; where it gives None, the fast
+    test fails (a value not finite or its sum overflowing, a covariance marked -1)."""
+    if constant_covariance:
+        v0 = items[0][1]
+        items = [(stamp, v[:16] + v0[16:25] + v[25:28] + v0[28:37]) for stamp, v in items]
+    raws = [serialize_message(_imu(stamp, frame, v)) for stamp, v in items]
+    columns = cdr.imu_columns(raws)
+    assert columns is not None
+    fields = C.imu_fields_many(*columns)
+    assert len(fields) == len(raws)
+    for got, raw in zip(fields, raws):
+        msg = cdr.imu(raw)
+        w, a = msg.angular_velocity, msg.linear_acceleration
+        if got is None:
+            assert (not math.isfinite(w.x + w.y + w.z + a.x + a.y + a.z)
+                    or msg.angular_velocity_covariance[0] == -1.0
+                    or msg.linear_acceleration_covariance[0] == -1.0)
+            continue
+        assert C.check_imu(msg) == ""
+        want = C.imu_fields(msg)
+        assert repr(tuple(got)) == repr(tuple(want))
+        assert all(type(x) is type(y) for x, y in zip(got, want))
+        for frd in (False, True):
+            assert repr(C.imu_from_fields(got, frd)) == repr(C.imu_from_msg(msg, frd))
 
 
 def test_bulk_decoding_refuses_batches_of_mixed_layouts():
     stamp, v = Time(sec=5, nanosec=7), [0.5] * 85
     imus = [serialize_message(_imu(stamp, "imu", v[:37])) for _ in range(2)]
-    assert cdr.imu_many(imus) is not None
+    assert cdr.imu_columns(imus) is not None
     for mixed in ([serialize_message(_imu(stamp, f, v[:37])) for f in ("imu", "imv")],
                   [serialize_message(_imu(stamp, f, v[:37])) for f in ("imu", "imu_2")],
                   [imus[0], imus[0] + b"\x00"], [imus[0], imus[0][:-8]],
                   [imus[0], b"\x00\x00" + imus[0][2:]]):
-        assert cdr.imu_many(mixed) is None
+        assert cdr.imu_columns(mixed) is None
     odoms = [serialize_message(_odometry(stamp, "enu", c, v)) for c in ("a", "a", "b")]
     assert cdr.odometry_many(odoms[:2]) is not None and cdr.odometry_many(odoms) is None
 
