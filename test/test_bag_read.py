@@ -140,6 +140,45 @@ def test_reading_mcap_chunks_directly_keeps_rosbags_order(plain, tmp_path):
                 assert ours == theirs and len(ours) > 100
 
 
+def test_writing_mcap_chunks_directly_gives_rosbags_bytes(plain, tmp_path):
+    """BagWriter's direct mcap writer against rosbags' Writer.write: the same messages (out of
+    time order too, over several chunks, compressed by chunk and not) give the same files
+    byte for byte, and the same metadata.yaml; other storages are left to rosbags."""
+    from rosbags.rosbag2 import CompressionFormat, CompressionMode
+
+    with io.open_bag(plain[0]) as reader:
+        types = io.topic_types(reader)
+        items = list(io.messages(reader))
+    span = items[-1][1] - items[0][1] + 1
+    items = [(t, log_ns + k * span, raw) for k in range(3) for t, log_ns, raw in items]
+    order = np.random.default_rng(2).permutation(len(items))
+    order[:len(order) // 2].sort()
+
+    def write(path, compression, direct):      # one bag name: the mcap file holds it
+        path.parent.mkdir()
+        w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
+        if compression is not None:
+            w.set_compression(compression, CompressionFormat.ZSTD)
+        with w:
+            conns = {t: w.add_connection(t, types[t], typestore=io.typestore()) for t in types}
+            put = io._mcap_writer(w) if direct else w.write
+            if compression == CompressionMode.MESSAGE:
+                assert put is None
+                return
+            for i in order:
+                topic, log_ns, raw = items[i]
+                put(conns[topic], log_ns, raw)
+        return (path / "bag.mcap").read_bytes(), (path / "metadata.yaml").read_text()
+
+    for k, compression in enumerate((CompressionMode.STORAGE, None)):
+        direct = write(tmp_path / f"direct{k}" / "bag", compression, True)
+        theirs = write(tmp_path / f"rosbags{k}" / "bag", compression, False)
+        assert direct == theirs and len(direct[0]) > 3 * 2 ** 20 / (20 if compression else 1)
+    write(tmp_path / "per_message" / "bag", CompressionMode.MESSAGE, True)
+    with Writer(tmp_path / "sqlite", version=9) as w:
+        assert io._mcap_writer(w) is None
+
+
 def run_cli(*args, env=None):
     return subprocess.run(CLI + [str(a) for a in args], capture_output=True, text=True,
                           timeout=120, env=env or dict(os.environ))

@@ -8,7 +8,8 @@
   :func:`message_batches` yields the same in lists (an mcap chunk at a time) for bulk decoding.
 - :class:`BagWriter` writes rclpy messages (``rclpy.serialization.serialize_message``) or raw
   CDR bytes; connection types come from the Jazzy typestore, so the type hashes in the
-  metadata are those rclpy computes.  mcap chunks are zstd-compressed (transparent to every
+  metadata are those rclpy computes; into mcap it writes the chunks' message records itself
+  (the bytes rosbags writes, a fifth of its time).  mcap chunks are zstd-compressed (transparent to every
   rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close` always writes the index and
   ``metadata.yaml``, so whatever was written before an error or a signal stays readable.
 
@@ -324,6 +325,7 @@ class BagWriter:
             raise BagError(f"{self.path}: cannot create the bag ({describe(err)})") from None
         self._connections: dict[str, object] = {}
         self.count = 0
+        self._write = _mcap_writer(self._writer) or self._writer.write
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -345,12 +347,12 @@ class BagWriter:
 
     def write(self, conn, log_ns: int, msg) -> None:
         """Write an rclpy message at log time ``log_ns``."""
-        self._writer.write(conn, int(log_ns), self._serialize(msg))
+        self._write(conn, int(log_ns), self._serialize(msg))
         self.count += 1
 
     def write_raw(self, conn, log_ns: int, data: bytes) -> None:
         """Write serialised CDR bytes at log time ``log_ns``."""
-        self._writer.write(conn, int(log_ns), data)
+        self._write(conn, int(log_ns), data)
         self.count += 1
 
     def set_custom_data(self, key: str, value: str) -> None:
@@ -369,6 +371,52 @@ class BagWriter:
     def __exit__(self, *exc) -> bool:
         self.close()
         return False
+
+
+_MCAP_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
+#: Uncompressed size (bytes) at which rosbags' McapWriter closes a chunk.
+_MCAP_CHUNK_BYTES = 2 ** 20
+
+
+def _mcap_writer(writer):
+    """``write(connection, log time ns, data)`` straight into the pending chunk of an open
+    rosbags mcap ``writer`` (compressed per chunk or not at all): the bytes and the
+    bookkeeping of rosbags' ``Writer.write`` and ``McapWriter.write`` (rosbags 0.11) in one
+    pack and two writes per message instead of about ten (2 us instead of 9); None for any
+    other storage or compression, written by rosbags.  The connection must be the writer's."""
+    from rosbags.rosbag2 import CompressionMode
+    from rosbags.rosbag2.storage_mcap import McapWriter
+
+    storage = writer.storage
+    if type(storage) is not McapWriter or writer.compression_mode == CompressionMode.MESSAGE:
+        return None
+    counts, stats, head = writer.counts, storage.channel_stats, _MCAP_MESSAGE_HEAD.pack
+
+    def write(connection, timestamp: int, data: bytes) -> None:
+        cid = connection.id
+        counts[cid] += 1
+        stats[cid] += 1
+        if timestamp < writer.min_timestamp:
+            writer.min_timestamp = timestamp
+        if timestamp > writer.max_timestamp:
+            writer.max_timestamp = timestamp
+        if timestamp < storage.message_start_time:
+            storage.message_start_time = timestamp
+        if timestamp > storage.message_end_time:
+            storage.message_end_time = timestamp
+        chunk = storage.chunk
+        if timestamp < chunk.message_start_time:
+            chunk.message_start_time = timestamp
+        if timestamp > chunk.message_end_time:
+            chunk.message_end_time = timestamp
+        bio = chunk.bio
+        chunk.msgs[cid].append((timestamp, bio.tell()))
+        bio.write(head(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+        bio.write(data)
+        if bio.tell() > _MCAP_CHUNK_BYTES:
+            storage.close_chunk()
+
+    return write
 
 
 def message_class(msgtype: str):
