@@ -9,8 +9,8 @@
 - :class:`BagWriter` writes rclpy messages (``rclpy.serialization.serialize_message``) or raw
   CDR bytes; connection types come from the Jazzy typestore, so the type hashes in the
   metadata are those rclpy computes; into mcap it writes the chunks' message records itself
-  (the bytes rosbags writes, a fifth of its time).  mcap chunks are zstd-compressed (transparent to every
-  rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close` always writes the index and
+  (the bytes rosbags writes, in a third of its time).  mcap chunks are zstd-compressed
+  (transparent to every rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close` always writes the index and
   ``metadata.yaml``, so whatever was written before an error or a signal stays readable.
 
 Topic names: rosbag2 stores absolute names; :func:`resolve` makes a relative name (the
@@ -382,7 +382,7 @@ def _mcap_writer(writer):
     """``write(connection, log time ns, data)`` straight into the pending chunk of an open
     rosbags mcap ``writer`` (compressed per chunk or not at all): the bytes and the
     bookkeeping of rosbags' ``Writer.write`` and ``McapWriter.write`` (rosbags 0.11) in one
-    pack and two writes per message instead of about ten (2 us instead of 9); None for any
+    pack and two writes per message instead of about ten (3 us instead of 9); None for any
     other storage or compression, written by rosbags.  The connection must be the writer's."""
     from rosbags.rosbag2 import CompressionMode
     from rosbags.rosbag2.storage_mcap import McapWriter
