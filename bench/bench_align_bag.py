@@ -18,7 +18,8 @@ Rows:
   output), wall and CPU time of the best of ``--repeats``, max RSS, multiple of real time and
   the ratio to the baseline; the two output bags are compared message by message;
 - in this process, for the current tree: the aligner fed the simulated samples (no
-  messages), reading + decoding the bag, reading + the intake + the aligner (no outputs).
+  messages), reading + decoding the bag (as align-bag: the IMU checked in bulk), reading + the
+  intake + the aligner (no outputs).
 """
 from __future__ import annotations
 
@@ -36,7 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from transfer_alignment.align.aligner import Aligner
-from transfer_alignment.bag import align, cdr, io, make
+from transfer_alignment.bag import align, io, make
 from transfer_alignment.eval import run
 from transfer_alignment.overrides import parse_overrides
 from transfer_alignment.ros.intake import MessageIntake
@@ -64,18 +65,17 @@ def best_of(repeats: int, fn) -> tuple[float, float]:
 
 
 def read_only(bag: Path, intake=None) -> int:
-    """Read and decode every input message (and hand it to ``intake``)."""
+    """Read and decode every input message as align-bag does (the IMU checked in bulk) and
+    hand it to ``intake``."""
     n = 0
     with io.open_bag(bag) as reader:
         types = io.topic_types(reader)
-        decode = {t: cdr.decoder(types[t], io.typestore()) for t in types}
+        types = {t: types[t] for t in align.input_topics(types).values()}
         handle = None
         if intake is not None:
-            handle = {"/slave/imu": intake.on_slave_imu,
-                      "/master/odometry": intake.on_master_odometry,
-                      "/master/fix": intake.on_master_fix, "/master/imu": intake.on_master_imu}
-        for topic, _, raw in io.messages(reader):
-            msg = decode[topic](raw)
+            by_contract = align.intake_handlers(intake)
+            handle = {t: by_contract[c] for c, t in align.input_topics(types).items()}
+        for topic, _, msg in align.decoded_messages(reader, types, bag):
             if handle is not None:
                 handle[topic](msg)
             n += 1

@@ -168,15 +168,20 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
             yield topic, log_ns, msg
 
 
-def _imu_handler(on_msg, on_fields):
-    """The intake's handler of an IMU topic for :func:`decoded_messages`' items: ``on_fields``
-    for a ``convert.ImuFields``, ``on_msg`` for a message."""
+def intake_handlers(intake) -> dict[str, Any]:
+    """{contract input topic: the ``ros.intake.MessageIntake`` method} for the items of
+    :func:`decoded_messages` (an IMU topic's handler takes messages and ImuFields)."""
     from transfer_alignment.ros.convert import ImuFields
 
-    def handle(msg):
-        return on_fields(msg) if type(msg) is ImuFields else on_msg(msg)
+    def imu(on_msg, on_fields):
+        def handle(msg):
+            return on_fields(msg) if type(msg) is ImuFields else on_msg(msg)
 
-    return handle
+        return handle
+
+    return {"slave/imu": imu(intake.on_slave_imu, intake.on_slave_imu_fields),
+            "master/odometry": intake.on_master_odometry, "master/fix": intake.on_master_fix,
+            "master/imu": imu(intake.on_master_imu, intake.on_master_imu_fields)}
 
 
 class SummaryOutputs:
@@ -276,10 +281,7 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
         # Without shadows the bare aligner (SideBySide's fan-out costs 2 % of the run).
         aligner = SideBySide(params, shadows) if shadows else Aligner(params)
         intake = MessageIntake(aligner, node_params)
-        handler = {"slave/imu": _imu_handler(intake.on_slave_imu, intake.on_slave_imu_fields),
-                   "master/odometry": intake.on_master_odometry,
-                   "master/fix": intake.on_master_fix,
-                   "master/imu": _imu_handler(intake.on_master_imu, intake.on_master_imu_fields)}
+        handler = intake_handlers(intake)
         handle_of = {bag: handler[c] for bag, c in by_bag.items()}
         builder = OutputBuilder(node_params, f"{NODE_NAME.strip('/')}: alignment",
                                 node_params["slave_frame"], params["filter"],
