@@ -160,7 +160,7 @@ def test_streamed_outputs_give_the_same_summary_and_the_same_bag(demo, tmp_path)
 
 def test_imus_checked_in_bulk_give_what_the_intake_gives_message_by_message(demo, tmp_path):
     """align-bag decodes and checks the IMU messages a chunk at a time (cdr.imu_columns,
-    convert.imu_fields_many); on the demo bag with refused slave and master IMU messages
+    imu_fields.imu_fields_many); on the demo bag with refused slave and master IMU messages
     scattered in (a NaN rate, a rate covariance marked -1, a sum that overflows, a frame id
     that changes for one message, a negative stamp) its outputs and the intake's counters
     are those of the intake fed the messages one by one."""

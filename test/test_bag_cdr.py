@@ -17,6 +17,7 @@ from std_msgs.msg import Float64
 
 from transfer_alignment.bag import cdr, io
 from transfer_alignment.ros import convert as C
+from transfer_alignment.ros.imu_fields import imu_fields_many
 
 FLOATS = st.floats(allow_nan=False, width=64)
 TEXT = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",),
@@ -156,7 +157,7 @@ IMU_VALUES = st.lists(FLOATS | st.sampled_from([0.0, -0.0, -1.0, math.nan, math.
 @SETTINGS
 @given(st.lists(st.tuples(STAMPS, IMU_VALUES), min_size=1, max_size=8), TEXT, st.booleans())
 def test_imu_columns_give_the_fields_of_each_message(items, frame, constant_covariance):
-    """The bulk IMU path (cdr.imu_columns -> convert.imu_fields_many) against the message
+    """The bulk IMU path (cdr.imu_columns -> imu_fields.imu_fields_many) against the message
     path (cdr.imu -> convert.check_imu, convert.imu_fields): where it gives fields, the message
     passes check_imu and its fields are the same bit for bit; where it gives None, the fast
     test fails (a value not finite or its sum overflowing, a covariance marked -1)."""
@@ -166,7 +167,7 @@ def test_imu_columns_give_the_fields_of_each_message(items, frame, constant_cova
     raws = [serialize_message(_imu(stamp, frame, v)) for stamp, v in items]
     columns = cdr.imu_columns(raws)
     assert columns is not None
-    fields = C.imu_fields_many(*columns)
+    fields = imu_fields_many(*columns)
     assert len(fields) == len(raws)
     for got, raw in zip(fields, raws):
         msg = cdr.imu(raw)

@@ -121,11 +121,11 @@ def input_topics(types: Mapping[str, str], namespace: str = "/",
 def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple[str, int, Any]]:
     """``(bag topic, log time ns, message)`` of the topics ``types`` ({bag topic: msgtype}) of
     an open reader in log-time order.  IMU messages are decoded and checked a batch at a time
-    (cdr.imu_columns, convert.imu_fields_many): each one that passes ``convert.check_imu``
-    comes as its ``convert.ImuFields``, the others as messages; odometry is decoded in bulk
+    (cdr.imu_columns, ros/imu_fields.py): each one that passes ``convert.check_imu``
+    comes as its ``ImuFields``, the others as messages; odometry is decoded in bulk
     (cdr.BULK), anything else one by one (cdr.decoder).  BagError naming the first corrupt
     message (of bag ``source``); the messages before it are delivered."""
-    from transfer_alignment.ros.convert import imu_fields_many
+    from transfer_alignment.ros.imu_fields import imu_fields_many
 
     from . import cdr
 
@@ -171,7 +171,7 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
 def intake_handlers(intake) -> dict[str, Any]:
     """{contract input topic: the ``ros.intake.MessageIntake`` method} for the items of
     :func:`decoded_messages` (an IMU topic's handler takes messages and ImuFields)."""
-    from transfer_alignment.ros.convert import ImuFields
+    from transfer_alignment.ros.imu_fields import ImuFields
 
     def imu(on_msg, on_fields):
         def handle(msg):

@@ -9,7 +9,7 @@ the intake (ros/intake.py, ros/convert.py) reads, covariances as tuples; anythin
 types, big-endian or XCDR2 encapsulation) goes through rosbags (:func:`decoder`).  A batch of
 odometry payloads of one layout (an mcap chunk's) decodes together (:data:`BULK`); a batch of
 IMU payloads becomes columns (:func:`imu_columns`) that the intake checks and converts without
-a message object (ros/convert.imu_fields_many), as the objects cost most.
+a message object (ros/imu_fields.imu_fields_many), as the objects cost most.
 
 Encoding: ``rclpy.serialization.serialize_message`` takes 10-150 us per output message (the
 status with its key/values the most); :func:`encoder` packs the output types of the contract
@@ -316,7 +316,7 @@ def _stamps(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
 
 def imu_columns(raws: list[bytes]) -> tuple | None:
     """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id) as
-    columns, for ros/convert.imu_fields_many: (frame id, sec, nanosec (integer arrays), the
+    columns, for ros/imu_fields.imu_fields_many: (frame id, sec, nanosec (integer arrays), the
     37 doubles of each message (N, 37), (the rate covariances, the specific-force
     covariances): a tuple per message, the same tuple for the whole batch when its bits do
     not change); None for payloads that differ in layout (decode those one by one)."""

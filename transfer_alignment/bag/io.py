@@ -10,8 +10,9 @@
   CDR bytes; connection types come from the Jazzy typestore, so the type hashes in the
   metadata are those rclpy computes; into mcap it writes the chunks' message records itself
   (the bytes rosbags writes, in a third of its time).  mcap chunks are zstd-compressed
-  (transparent to every rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close` always writes the index and
-  ``metadata.yaml``, so whatever was written before an error or a signal stays readable.
+  (transparent to every rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close`
+  always writes the index and ``metadata.yaml``, so whatever was written before an error or a
+  signal stays readable.
 
 Topic names: rosbag2 stores absolute names; :func:`resolve` makes a relative name (the
 contract's ``slave/imu``) absolute under a namespace, :func:`parse_remaps` reads ``FROM:=TO``.
