@@ -16,8 +16,8 @@ NS_PER_S = 1_000_000_000
 
 class ImuFields(NamedTuple):
     """What the intake reads of a sensor_msgs/Imu (:func:`imu_fields`): ``frame_id``, the
-    stamp as integer ``ns`` and as ``t`` (s, as ``convert.stamp_to_s``), rate and specific force
-    (the message's axes) as tuples of floats and their covariances (9 values each)."""
+    stamp as integer ``ns`` and as ``t`` (s, as ``convert.stamp_to_s``), rate and specific
+    force (the message's axes) as tuples of floats and their covariances (9 values each)."""
 
     frame_id: str
     ns: int

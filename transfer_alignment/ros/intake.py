@@ -122,7 +122,7 @@ class MessageIntake:
 
     def on_slave_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
         """:meth:`on_slave_imu` of a message that passed ``convert.check_imu``, given as its
-        ``convert.ImuFields`` (align-bag decodes and checks the IMU messages in bulk)."""
+        ``ImuFields`` (ros/imu_fields.py: align-bag decodes and checks the IMU in bulk)."""
         if (SLAVE_IMU, "frame_id", f.frame_id) not in self._frames_ok:
             reason = self._frame_reason(SLAVE_IMU, "frame_id", f.frame_id)
             if reason:
@@ -156,7 +156,7 @@ class MessageIntake:
 
     def on_master_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
         """:meth:`on_master_imu` of a message that passed ``convert.check_imu``, given as its
-        ``convert.ImuFields``."""
+        ``ImuFields``."""
         if (MASTER_IMU, "frame_id", f.frame_id) not in self._frames_ok:
             reason = self._frame_reason(MASTER_IMU, "frame_id", f.frame_id)
             if reason:
