@@ -38,7 +38,7 @@ from transfer_alignment.align.types import (AlignmentOutput, ImuSample, MasterNa
                                             NavSolution)
 from transfer_alignment.nav.earth import local_enu
 
-NS_PER_S = 1_000_000_000
+from .imu_fields import NS_PER_S, ImuFields, imu_fields
 
 _H = math.sqrt(0.5)
 #: NED -> ENU world axes as a quaternion (half turn about (1, 1, 0)/sqrt(2)), xyzw.
@@ -167,18 +167,22 @@ ROS_TYPES = MessageTypes(Vector3Stamped, Float64, Odometry, NavSatFix, Diagnosti
 
 
 # ---------------------------------------------------------------------------- messages -> core
-def imu_from_msg(msg, frd: bool = False) -> ImuSample:
-    """sensor_msgs/Imu -> ImuSample (FLU; ``frd=True`` for a driver publishing FRD axes), rate
-    and specific force as tuples of the message's floats (the aligner takes any 3-sequence; no
-    numpy on the per-sample path)."""
-    w, a, st = msg.angular_velocity, msg.linear_acceleration, msg.header.stamp
-    t = st.sec + st.nanosec * 1e-9                   # stamp_to_s, inline (200 Hz)
+def imu_from_fields(f: ImuFields, frd: bool = False) -> ImuSample:
+    """:class:`ImuFields` -> ImuSample (FLU; ``frd=True`` for a driver publishing FRD axes),
+    rate and specific force as tuples of the message's floats (the aligner takes any
+    3-sequence; no numpy on the per-sample path)."""
     frd = bool(frd)
-    gc = _imu_covariance_memo(msg.angular_velocity_covariance, frd)
-    ac = _imu_covariance_memo(msg.linear_acceleration_covariance, frd)
+    gc = _imu_covariance_memo(f.gyro_cov, frd)
+    ac = _imu_covariance_memo(f.accel_cov, frd)
+    w, a = f.gyro, f.accel
     if frd:
-        return ImuSample(t, (w.x, -w.y, -w.z), (a.x, -a.y, -a.z), gc, ac)
-    return ImuSample(t, (w.x, w.y, w.z), (a.x, a.y, a.z), gc, ac)
+        return ImuSample(f.t, (w[0], -w[1], -w[2]), (a[0], -a[1], -a[2]), gc, ac)
+    return ImuSample(f.t, w, a, gc, ac)
+
+
+def imu_from_msg(msg, frd: bool = False) -> ImuSample:
+    """sensor_msgs/Imu -> ImuSample (:func:`imu_from_fields` of its :func:`imu_fields`)."""
+    return imu_from_fields(imu_fields(msg), frd)
 
 
 # Covariances of the messages (the one decoder of them: a bulk decoder fills the same fields
