@@ -261,6 +261,16 @@ def test_identity_innovation_weight_uses_the_plain_innovation_square():
     assert d.phi == pytest.approx(3.0 / (N * np.sum((z - H @ x) ** 2)), rel=1e-12)
 
 
+def test_matrix_innovation_weight_uses_its_quadratic_form():
+    rng = np.random.default_rng(7)
+    x, P, H, R, _, _, z = random_problem(rng)
+    W = np.diag(np.arange(1.0, len(z) + 1.0))
+    f = AdaptiveHInfFilter(x, P, zeta=3.0, innovation_weight=W, xi_min=1e-6)
+    d = f.update(z, H, R)
+    delta = z - H @ x
+    assert d.phi == pytest.approx(3.0 / (N * (delta @ W @ delta)), rel=1e-12)
+
+
 # --- interface -----------------------------------------------------------------------------
 
 def test_two_identical_runs_are_bit_identical():

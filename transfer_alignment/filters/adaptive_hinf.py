@@ -188,12 +188,12 @@ class AdaptiveHInfFilter(Filter):
         if W is None:
             u = iR @ innovation
             q = float(u @ u)
+        elif not isinstance(W, str):
+            q = float(innovation @ W @ innovation)
         elif W == "innovation":
             q = min(nis, self._noise.gate ** 2 * len(innovation))
-        elif isinstance(W, str):
-            q = float(innovation @ innovation)
         else:
-            q = float(innovation @ W @ innovation)
+            q = float(innovation @ innovation)
         return self.zeta / (self.n * q) if q > 0.0 else math.inf
 
     def _adapt_xi(self, phi: float, Y: np.ndarray) -> tuple[float, str]:
