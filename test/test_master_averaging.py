@@ -81,7 +81,7 @@ def _at_rest(offset_s: float, epochs: int, sv: float, sa_rad: float, seed: int =
             master_until(t + 0.02)
             loop.step(ImuSample(t, gyro, accel))
             loop.observe_master(buf, lambda t_m: None)
-        z, n = loop.averaged_residual(None)
+        z, n = loop.averaged_residual()
         means.append(z)
         counts.append(n)
         loop.average.restart(t, loop.sins.q, loop.sins.v_enu)
@@ -145,7 +145,7 @@ def test_the_compiled_mean_residual_is_the_mean_of_the_numpy_residuals(model, at
     rng = np.random.default_rng(11)
     for trial in range(40):
         loop = _random_loop(rng, model, attitude, lever=trial % 2 == 0)
-        z, n = loop.averaged_residual(None)
+        z, n = loop.averaged_residual()
         held = loop.average.held
         assert n == len(held)
         want = sum(loop.residual(m, q, v, _rate(loop, m)) for m, q, v in held) / n
@@ -160,13 +160,13 @@ def test_a_residual_the_kernel_cannot_form_goes_to_numpy():
     m, q, v = loop.average.held[0]
     flipped = (Rotation.from_rotvec([0.0, 0.0, 3.1]) * Rotation.from_quat(q)).as_quat()
     loop.average.held[0] = (m, flipped, v)
-    z, n = loop.averaged_residual(None)
+    z, n = loop.averaged_residual()
     held = loop.average.held
     want = sum(loop.residual(m, q, v, _rate(loop, m)) for m, q, v in held) / n
     np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-12)
     loop.average.held[0] = (m, np.zeros(4), v)
     with pytest.raises(ValueError, match="no direction"):
-        loop.averaged_residual(None)
+        loop.averaged_residual()
 
 
 def test_the_held_navigation_from_the_epoch_integration_is_that_of_sample_by_sample():
@@ -197,8 +197,8 @@ def test_the_held_navigation_from_the_epoch_integration_is_that_of_sample_by_sam
             assert len(a) == len(b) > 0
             for (ma, qa, va), (mb, qb, vb) in zip(a, b):
                 assert ma.t == mb.t and (qa == qb).all() and (va == vb).all()
-            assert (loops[0].averaged_residual(None)[0]
-                    == loops[1].averaged_residual(None)[0]).all()
+            assert (loops[0].averaged_residual()[0]
+                    == loops[1].averaged_residual()[0]).all()
             for lp in loops:
                 lp.epoch(s.t, None, None)            # coasting; a new average
             epochs += 1

@@ -129,8 +129,9 @@ class ErrorStateLoop:
         self._last_gyro_rfu = (0.0, 0.0, 0.0)
         #: interval of the latest slave sample (s; 0 before the first step).
         self.last_dt = 0.0
-        #: the latest update's diagnostics (filters/base.py), None before the first.
-        self.last_diag = None
+        #: the latest update's diagnostics (filters/base.py; None before the first) and NIS
+        #: (against the nominal R when R is adapted).
+        self.last_diag, self.last_nis = None, math.nan
         self.free_inertial = False
         #: innovation of the latest update (zero before the first), filter units, and its
         #: covariance H P_used H^T + R with the nominal R (align/bank.py's likelihood).
@@ -260,13 +261,12 @@ class ErrorStateLoop:
             avg.hold(m, *avg.slave_at(m.t - d, t, q, v))
         avg.advance(t, q, v)
 
-    def averaged_residual(self, z: np.ndarray) -> tuple[np.ndarray, int]:
-        """(mean residual of the epoch's held master samples, their number), each formed now
-        with the master rate at its stamp, come by the epoch whenever master/imu arrives;
-        (``z``, 1) when none is held."""
+    def averaged_residual(self) -> tuple[np.ndarray, int]:
+        """(mean residual of the epoch's held master samples, their number; at least one held),
+        each formed now with the master rate at its stamp, come by the epoch whenever
+        master/imu arrives (the epoch's update calls it only when samples are held)."""
         held = self.average.held
-        if not held:
-            return z, 1
+        assert held, "averaged_residual without a held master sample"
         L = self.layout
         return self.average.mean_residual(
             self._gyro_at, self._slave_rate_master_flu, self._C_mount_flu, self._lever_arm_m,
@@ -371,7 +371,7 @@ class ErrorStateLoop:
         L = self.layout
         how = p["attitude_measurement"]
         if p["master_averaging"] and self.average.held:     # z the held samples' mean
-            (z, n_mean), H = self.averaged_residual(None), aug.core_measurement_matrix(
+            (z, n_mean), H = self.averaged_residual(), aug.core_measurement_matrix(
                 L, C_ref_rfu, how)
         else:
             (z, H), n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
@@ -495,11 +495,11 @@ class ErrorStateLoop:
     def _hinf_weights(self) -> np.ndarray:
         """Diagonal of L of the H-infinity cost in the filter's units (``hinf_weighting``):
         'identity', the paper's L = I on the SI states (1/S in filter units); 'navigation', the
-        same with 0 on the installation states (in SI their degree-level priors compete with the
-        velocity in Eq. 51's lambda_max, so the term inflates them); 'engineering' and 'initial_std', velocity, attitude and biases by 1 in m/s,
-        arcmin, mg, deg/h or by 1/initial std, position 0 (unobserved, its P grows without
-        bound and would break (33) for any xi); 'sensor_std', only the sensor and installation
-        states by 1/initial std."""
+        same, 0 on the installation states (their degree-level SI priors compete with the
+        velocity for Eq. 51's lambda_max); 'engineering', 'initial_std': velocity, attitude and
+        biases by 1 in m/s, arcmin, mg, deg/h or by 1/initial std, position 0 (unobserved, its
+        P grows without bound and would break (33) for any xi); 'sensor_std', only the sensor
+        and installation states by 1/initial std."""
         mode = self.params["hinf_weighting"]
         if mode in ("identity", "navigation"):
             w = 1.0 / self._S

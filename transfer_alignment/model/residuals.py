@@ -9,7 +9,7 @@ For each master sample k: the master attitude ``q_m`` (FLU -> ENU, xyzw) and vel
 the lever arm ``r`` (master FLU, m):
 
 - reference attitude ``C_ref = C_m C_mount`` relabelled RFU (``attitude.dcm_rfu_from_flu``),
-- reference velocity ``v_ref = v_m + C_m (w_m x r)`` (``align/loop.py slave_point``),
+- reference velocity ``v_ref = v_m + C_m (w_m x r)`` (``align/reference.py slave_point``),
 - ``z = [v_s - v_ref (E, N; and U for the full core), attitude residual]``, the attitude
   residual of ``error_model.attitude_residual`` ("euler": yaw, pitch, roll differences each
   wrapped to (-pi, pi]; "dcm": the rotation vector of C_ref C_s^T).

@@ -123,15 +123,8 @@ class MessageIntake:
     def on_slave_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
         """:meth:`on_slave_imu` of a message that passed ``convert.check_imu``, given as its
         ``ImuFields`` (ros/imu_fields.py: align-bag decodes and checks the IMU in bulk)."""
-        if (SLAVE_IMU, "frame_id", f.frame_id) not in self._frames_ok:
-            reason = self._frame_reason(SLAVE_IMU, "frame_id", f.frame_id)
-            if reason:
-                self.counters[SLAVE_IMU].reject(reason)
-                return []
-        sample = C.imu_from_fields(f, self._slave_frd)
-        self._last_ns[SLAVE_IMU] = f.ns
-        return self._hand_over(SLAVE_IMU, sample.t, "slave_imu_rejected",
-                               self.aligner.add_slave_imu, sample)[0]
+        return self._imu(SLAVE_IMU, f, self._slave_frd, "slave_imu_rejected",
+                         self.aligner.add_slave_imu)
 
     def on_master_odometry(self, msg) -> list[AlignmentOutput]:
         """One nav_msgs/Odometry of the master (paired with its NavSatFix)."""
@@ -157,15 +150,21 @@ class MessageIntake:
     def on_master_imu_fields(self, f: C.ImuFields) -> list[AlignmentOutput]:
         """:meth:`on_master_imu` of a message that passed ``convert.check_imu``, given as its
         ``ImuFields``."""
-        if (MASTER_IMU, "frame_id", f.frame_id) not in self._frames_ok:
-            reason = self._frame_reason(MASTER_IMU, "frame_id", f.frame_id)
+        return self._imu(MASTER_IMU, f, self.params["master_ned"], "master_imu_rejected",
+                         self.aligner.add_master_imu)
+
+    def _imu(self, topic: str, f: C.ImuFields, flipped: bool, rejected_key: str,
+             handler) -> list[AlignmentOutput]:
+        """The IMU ``f`` of ``topic`` after ``check_imu``: its frame checked, converted to FLU
+        (from FRD axes when ``flipped``) and handed to the aligner's ``handler``."""
+        if (topic, "frame_id", f.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(topic, "frame_id", f.frame_id)
             if reason:
-                self.counters[MASTER_IMU].reject(reason)
+                self.counters[topic].reject(reason)
                 return []
-        sample = C.imu_from_fields(f, self.params["master_ned"])
-        self._last_ns[MASTER_IMU] = f.ns
-        return self._hand_over(MASTER_IMU, sample.t, "master_imu_rejected",
-                               self.aligner.add_master_imu, sample)[0]
+        sample = C.imu_from_fields(f, flipped)
+        self._last_ns[topic] = f.ns
+        return self._hand_over(topic, sample.t, rejected_key, handler, sample)[0]
 
     def flush(self) -> list[AlignmentOutput]:
         """End of input (a recording): the aligner processes what it still holds."""
