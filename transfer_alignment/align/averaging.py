@@ -66,6 +66,24 @@ class MasterAverage:
             self.interpolating = True
         return _between(t_k, *self._prev, t, q, v)
 
+    def observe(self, masters: list, d: float, t: float, j: int, sins) -> None:
+        """The master samples ``masters`` (read at slave time + ``d``, s) since the previous
+        slave stamp, at stamp ``t`` (s): held with the slave navigation at their time, that
+        after row ``j`` of the strapdown's next integration when ``j >= 0``, else ``sins``'s
+        (nav/strapdown.py, every row integrated)."""
+        if not masters and not self.interpolating:
+            self.skip(t)
+            return
+        if j >= 0:
+            for m in masters:
+                self.hold_row(m, m.t - d, t, j)
+            self.advance_row(t, j)
+            return
+        q, v = sins.q, sins.v_enu
+        for m in masters:
+            self.hold(m, *self.slave_at(m.t - d, t, q, v))
+        self.advance(t, q, v)
+
     def hold(self, m, q: np.ndarray, v: np.ndarray) -> None:
         """A master sample ``m`` of this epoch with the slave navigation at its time (the
         residual is formed at the epoch, when the master rates of its stamps have come)."""

@@ -34,6 +34,7 @@ from scipy.linalg import lapack
 
 from . import params as P
 from .loop import Epoch, ErrorStateLoop
+from .stepping import SlaveRows
 from .sync import MasterAt
 from .types import AlignmentOutput, AlignmentState, ImuSample
 from .verdict import Verdict
@@ -127,7 +128,11 @@ class ModelBank:
         self.params = params
         cands = candidate_params(params)
         self.names = list(cands)
-        self.loops = [ErrorStateLoop(p, s, m) for p in cands.values()]
+        #: the slave rows of the epoch, formed once for every candidate (align/stepping.py).
+        self._steps = SlaveRows(params["slave_imu_sampling"], s)
+        self.loops = [ErrorStateLoop(p, s, m, self._steps) for p in cands.values()]
+        #: stamp of the latest epoch (s).
+        self._t_epoch = s.t
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
         self._master = SharedMaster()
@@ -158,7 +163,7 @@ class ModelBank:
 
     @property
     def t_prev(self) -> float:
-        return self.best.t_prev
+        return self._steps.t_prev
 
     @property
     def t_start(self) -> float:
@@ -166,7 +171,7 @@ class ModelBank:
 
     @property
     def last_dt(self) -> float:
-        return self.best.last_dt
+        return self._steps.last_dt
 
     @property
     def free_inertial(self) -> bool:
@@ -209,11 +214,16 @@ class ModelBank:
         return self.best.master_time(t)
 
     def step(self, s: ImuSample) -> bool:
-        """Every candidate's step (the same epoch schedule: same stamps and update rate)."""
-        due = False
-        for lp in self.loops:
-            due = lp.step(s)
-        return due
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.step` (the same epoch schedule: same
+        stamps and update rate): the sample's row formed once, integrated by every candidate
+        when the epoch is due."""
+        steps = self._steps
+        if steps.add(s, self._t_epoch, self.params["update_rate_hz"]):
+            for lp in self.loops:
+                lp.sins                       # the epoch's rows integrated
+            steps.restart()
+            return True
+        return False
 
     def observe_master(self, master, gyro_at) -> None:
         """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master` on the shared
@@ -231,6 +241,7 @@ class ModelBank:
         likelihoods of their innovations; the most probable candidate's Epoch (the first
         failure, named, when one failed)."""
         self._cache = None
+        self._t_epoch = t
         self._master.new_epoch()
         healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]

@@ -28,7 +28,6 @@ from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
-from transfer_alignment.nav.sampling import IntervalMeans
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
@@ -36,6 +35,7 @@ from .averaging import MasterAverage
 from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
 from .noise import measurement_noise, process_noise
 from .reference import mounting_dcm_flu, slave_point
+from .stepping import SlaveRows
 from .sync import MasterAt, MasterBuffer
 from .types import AlignmentOutput, AlignmentState, ImuSample, NavSolution
 from .units import ARCMIN, DEG, DEG_H, MG
@@ -112,7 +112,7 @@ class ErrorStateLoop:
     output of the latest epoch, :meth:`end_alignment` switches to free-inertial navigation.
     """
 
-    def __init__(self, params: dict, s: ImuSample, m: MasterAt):
+    def __init__(self, params: dict, s: ImuSample, m: MasterAt, rows: SlaveRows | None = None):
         self.params = p = params
         self.layout = L = aug.layout(p["model"], p["estimate_delay"], p["estimate_lever_arm"])
         self._C_mount_configured_flu = mounting_dcm_flu(p["mounting_rpy_deg"])
@@ -127,8 +127,6 @@ class ErrorStateLoop:
         self._accel_sum_rfu = [0.0, 0.0, 0.0]
         self._accel_n = 0
         self._last_gyro_rfu = (0.0, 0.0, 0.0)
-        #: interval of the latest slave sample (s; 0 before the first step).
-        self.last_dt = 0.0
         #: the latest update's diagnostics (filters/base.py; None before the first) and NIS
         #: (against the nominal R when R is adapted).
         self.last_diag, self.last_nis = None, math.nan
@@ -138,10 +136,8 @@ class ErrorStateLoop:
         self.innovation = np.zeros(L.n_meas)
         self.innovation_cov = np.eye(L.n_meas)
         self._consistency = Consistency()
-        #: the latest slave sample's (gyro, accel) covariances (ImuSample), the master rate
-        #: covariance for the lever-arm term (FLU 9 values, set by the caller; None: not
-        #: given), and where Q and R came from (process_noise, measurement_noise).
-        self._slave_cov = s.gyro_cov, s.accel_cov
+        #: the master rate covariance for the lever-arm term (FLU 9 values, set by the caller;
+        #: None: not given), and where Q and R came from (process_noise, measurement_noise).
         self.master_gyro_cov = None
         #: variances (rad^2, ENU) of the master attitude the latest update matched (its
         #: message's covariance; zero when not given): inherited by the reported phi std.
@@ -160,15 +156,13 @@ class ErrorStateLoop:
         gyro_m_flu = self._C_mount_flu @ np.asarray(s.gyro_flu, float)
         v, lat, lon, h = slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m)
         self._sins = Strapdown(s.t, C_s_rfu, v, lat, lon, h, vertical=L.vertical)
-        #: samples stepped but not yet through the strapdown (t, rate, specific force FLU):
-        #: :meth:`step` integrates them in one compiled call when an epoch is due.
-        self._unfed: list[tuple] = []
+        #: the slave rows of the epoch (align/stepping.py; a bank's, shared, are stepped by
+        #: the bank) and how many of them (the list) are through the strapdown.
+        self.slave_rows = SlaveRows(p["slave_imu_sampling"], s) if rows is None else rows
+        self._fed: tuple[list, int] = (self.slave_rows.rows, 0)
         #: the residuals of the epoch's master samples (``master_averaging``).
         self.average = MasterAverage(s.t, self._sins.q, self._sins.v_enu)
         self._gyro_at = None
-        self._slave_means = IntervalMeans(p["slave_imu_sampling"])
-        self._instantaneous = p["slave_imu_sampling"] == "instantaneous"
-        self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         self._S = S = aug.scale(L, state_scale(lat, h))
         #: Phi and Qd from SI to filter units: Phi_ij S_i / S_j, Qd_ij S_i S_j.
         self._S_phi, self._S_qd = S[:, None] / S[None, :], S[:, None] * S[None, :]
@@ -181,8 +175,8 @@ class ErrorStateLoop:
                               p["init_lever_arm_std_m"])
         self._P0 = np.diag((std * self._S) ** 2)
         self.filter = make_filter(p["filter"], np.zeros(L.n), self._P0, **self._filter_kwargs())
-        #: stamps (s) of the latest slave sample, of the start and of the latest epoch.
-        self.t_prev = self.t_start = self._t_epoch = s.t
+        #: stamps (s) of the start and of the latest epoch.
+        self.t_start = self._t_epoch = s.t
         self._gravity = SlaveGravity(s.t)
         #: the filter's (x, P) after the last healthy epoch, reported when it fails.
         self.healthy: tuple[np.ndarray, np.ndarray] | None = (self.filter.x.copy(),
@@ -194,6 +188,21 @@ class ErrorStateLoop:
         """The time of validity (s) at which the master is read for slave stamp ``t``."""
         return t + self.delay_s
 
+    @property
+    def t_prev(self) -> float:
+        """Stamp of the latest slave sample (s)."""
+        return self.slave_rows.t_prev
+
+    @property
+    def last_dt(self) -> float:
+        """Interval of the latest slave sample (s; 0 before the first step)."""
+        return self.slave_rows.last_dt
+
+    @property
+    def _slave_cov(self) -> tuple:
+        """The latest slave sample's (gyro, accel) covariances (ImuSample)."""
+        return self.slave_rows.cov
+
     def step(self, s: ImuSample) -> bool:
         """One slave sample (FLU, rad/s and m/s^2; after :attr:`t_prev`): its mean over the
         interval since the previous one (``slave_imu_sampling``), bias compensation ("-CP"),
@@ -202,33 +211,32 @@ class ErrorStateLoop:
         The samples between two epochs are integrated together when the epoch is due (or
         :attr:`sins` is read): the compensation only changes at an epoch, so the numbers are
         those of one strapdown step per sample, at a fraction of the Python cost."""
-        t = s.t
-        dt = t - self.t_prev
-        if self._instantaneous:
-            g, a = self._slave_means.mean(t, s.gyro_flu, s.accel_flu)
-        else:
-            g, a = s.gyro_flu, s.accel_flu
-        self._unfed.append((t, *g, *a))
-        self.last_dt = dt
-        self.t_prev = t
-        self._slave_cov = s.gyro_cov, s.accel_cov
-        if t - self._t_epoch >= 1.0 / self.params["update_rate_hz"] - 0.25 * dt:
+        rows = self.slave_rows
+        if rows.add(s, self._t_epoch, self.params["update_rate_hz"]):
             self._feed_strapdown()
+            rows.restart()
             return True
         return False
+
+    def _unfed(self) -> int:
+        """How many of the epoch's slave rows are not through the strapdown yet."""
+        rows, (of, n) = self.slave_rows.rows, self._fed
+        return len(rows) - n if of is rows else len(rows)
 
     @property
     def sins(self) -> Strapdown:
         """The slave strapdown, every stepped sample integrated."""
-        if self._unfed:
+        if self._unfed():
             self._feed_strapdown()
         return self._sins
 
     def _feed_strapdown(self) -> None:
-        """Integrate the samples stepped since the last call: minus the compensation, FLU ->
-        RFU, strapdown (nav/strapdown.py ``Strapdown.feed``), the sum of the compensated
-        specific force and the latest compensated rate kept for the epoch."""
-        rows, self._unfed = self._unfed, []
+        """Integrate the slave rows not integrated yet: minus the compensation, FLU -> RFU,
+        strapdown (nav/strapdown.py ``Strapdown.feed``), the sum of the compensated specific
+        force and the latest compensated rate kept for the epoch."""
+        src, (of, k) = self.slave_rows.rows, self._fed
+        rows = src[k:] if of is src and k else src
+        self._fed = src, len(src)
         avg = self.average
         nav = (np.empty((len(rows), 4)), np.empty((len(rows), 3))) if avg.waiting else None
         sums, self._last_gyro_rfu = self._sins.feed(rows, self._gyro_comp_rfu,
@@ -241,25 +249,11 @@ class ErrorStateLoop:
         self._accel_n += len(rows)
 
     def observe_master(self, master: MasterBuffer, gyro_at) -> None:
-        """After each :meth:`step` (``master_averaging``, align/averaging.py): the master
-        samples since the last slave stamp held with the slave navigation at their time."""
+        """After each :meth:`step` (``master_averaging``): the master samples since the last
+        slave stamp held with the slave navigation at their time (``MasterAverage.observe``)."""
         avg, d, t = self.average, self.delay_s, self.t_prev
         self._gyro_at = gyro_at
-        masters = master.within(avg.t_prev + d, t + d)
-        if not masters and not avg.interpolating:
-            avg.skip(t)
-            return
-        if self._unfed:          # its navigation comes with the next integration
-            j = len(self._unfed) - 1
-            for m in masters:
-                avg.hold_row(m, m.t - d, t, j)
-            avg.advance_row(t, j)
-            return
-        sins = self.sins
-        q, v = sins.q, sins.v_enu
-        for m in masters:
-            avg.hold(m, *avg.slave_at(m.t - d, t, q, v))
-        avg.advance(t, q, v)
+        avg.observe(master.within(avg.t_prev + d, t + d), d, t, self._unfed() - 1, self._sins)
 
     def averaged_residual(self) -> tuple[np.ndarray, int]:
         """(mean residual of the epoch's held master samples, their number; at least one held),

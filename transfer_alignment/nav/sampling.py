@@ -37,7 +37,7 @@ class IntervalMeans:
 
     :meth:`start` takes the first sample of a run (it has no interval), :meth:`mean` each later
     one and returns ``(gyro, accel)`` as tuples, the means over ``(t_prev, t]`` in the units and
-    axes of the input."""
+    axes of the input (:meth:`row`: the same as one row with the stamp)."""
 
     __slots__ = ("_inst", "_t1", "_y1", "_t0", "_y0")
 
@@ -52,24 +52,31 @@ class IntervalMeans:
         self._t1, self._y1 = float(t), (*gyro, *accel)
         self._t0 = self._y0 = None
 
-    def mean(self, t: float, gyro, accel):
-        """Means (gyro (3,), accel (3,)) over (t_prev, t] of the sample at ``t`` (s), which
-        must follow the previous one."""
+    def row(self, t: float, gyro, accel) -> tuple:
+        """``(t, gyro mean (3), accel mean (3))`` over (t_prev, t] of the sample at ``t`` (s),
+        which must follow the previous one: the strapdown's input row (nav/strapdown.py
+        ``Strapdown.feed``)."""
         if not self._inst:
-            return tuple(gyro), tuple(accel)
-        y2 = (*gyro, *accel)
+            return (t, *gyro, *accel)
         t1, y1 = self._t1, self._y1
+        y2 = (*gyro, *accel)
         h = t - t1
         if self._t0 is None:
-            out = [0.5 * (a + b) for a, b in zip(y1, y2)]
+            out = (t, *[0.5 * (a + b) for a, b in zip(y1, y2)])
         else:
             h1 = t1 - self._t0
             w0 = -h * h / (6.0 * h1 * (h1 + h))
             w1 = (h + 3.0 * h1) / (6.0 * h1)
             w2 = (2.0 * h + 3.0 * h1) / (6.0 * (h + h1))
-            out = [w0 * a + w1 * b + w2 * c for a, b, c in zip(self._y0, y1, y2)]
+            out = (t, *[w0 * a + w1 * b + w2 * c for a, b, c in zip(self._y0, y1, y2)])
         self._t0, self._y0, self._t1, self._y1 = t1, y1, float(t), y2
-        return tuple(out[:3]), tuple(out[3:])
+        return out
+
+    def mean(self, t: float, gyro, accel):
+        """Means (gyro (3,), accel (3,)) over (t_prev, t] of the sample at ``t`` (s): the
+        tuples of :meth:`row`."""
+        r = self.row(t, gyro, accel)
+        return r[1:4], r[4:7]
 
 
 def value_at(history, t: float, mode: str, extrapolate: bool = True):
