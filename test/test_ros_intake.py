@@ -353,3 +353,34 @@ def test_every_output_message_carries_the_output_with_the_configured_frames():
     np.testing.assert_allclose(np.diag(cov)[3:], out.phi_std ** 2)
     assert msgs.slave_fix.header.frame_id == "pod_imu"
     assert msgs.slave_fix.latitude == pytest.approx(32.0)
+
+
+@pytest.mark.parametrize("frd", [False, True])
+def test_imu_fields_with_shared_or_changed_covariances_hand_over_what_imu_from_fields_gives(frd):
+    """The intake converts a covariance tuple once and reuses it while the messages share it
+    (a bulk decoder's); a new tuple, a changed value or a list (mutable) is converted anew."""
+    from transfer_alignment.ros.imu_fields import ImuFields
+
+    rec = RecordingAligner()
+    intake = MessageIntake(rec, {"slave_frd": frd, "master_ned": frd})
+    shared = tuple(float(v) for v in np.diag([1e-6, 2e-6, 3e-6]).ravel())
+    other = tuple(float(v) for v in np.diag([4e-6, 5e-6, 6e-6]).ravel())
+    acc = tuple(float(v) for v in np.diag([1e-3, 2e-3, 3e-3]).ravel())
+    covs = [(shared, acc), (shared, acc), (other, acc), (list(other), acc), (shared, other),
+            (tuple(shared), acc), ((0.0,) * 9, acc), (shared, acc)]
+    fields = [ImuFields("slave_imu", 10**9 * (k + 1), float(k + 1), (0.1 * k, 0.2, 0.3),
+                        (0.4, 0.5 * k, 9.8), g, a) for k, (g, a) in enumerate(covs)]
+    for f in fields:
+        intake.on_slave_imu_fields(f)
+        intake.on_master_imu_fields(f._replace(frame_id="master_body"))
+    for got in (rec.slave, rec.master_imu):
+        assert len(got) == len(fields)
+        for s, f in zip(got, fields):
+            want = C.imu_from_fields(f, frd)
+            assert type(s) is ImuSample and s.t == want.t
+            assert s.gyro_flu == want.gyro_flu and s.accel_flu == want.accel_flu
+            for a, b in ((s.gyro_cov, want.gyro_cov), (s.accel_cov, want.accel_cov)):
+                assert (a is None) == (b is None)
+                if a is not None:
+                    np.testing.assert_array_equal(a, b)
+    assert rec.slave[6].gyro_cov is None and rec.slave[7].gyro_cov is not None

@@ -168,3 +168,17 @@ def test_instantaneous_integration_converges_at_third_order():
     e100 = _run(_coning, "instantaneous", "instantaneous", rate_hz=100.0)[0]
     e200 = _run(_coning, "instantaneous", "instantaneous", rate_hz=200.0)[0]
     assert e100 / e200 > 6.0
+
+
+@pytest.mark.parametrize("mode", ["mean", "instantaneous"])
+def test_a_row_is_the_stamp_with_the_means(mode):
+    rng = np.random.default_rng(2)
+    a, b = IntervalMeans(mode), IntervalMeans(mode)
+    y = rng.normal(size=(6, 6))
+    a.start(0.0, y[0, :3], y[0, 3:])
+    b.start(0.0, y[0, :3], y[0, 3:])
+    for k, t in enumerate([0.01, 0.021, 0.03, 0.042, 0.05], 1):
+        g, acc = a.mean(t, tuple(y[k, :3]), tuple(y[k, 3:]))
+        assert b.row(t, tuple(y[k, :3]), tuple(y[k, 3:])) == (t, *g, *acc)
+        if mode == "mean":
+            assert (g, acc) == (tuple(y[k, :3]), tuple(y[k, 3:]))

@@ -230,8 +230,9 @@ class ModelBank:
         master reads (:class:`SharedMaster`)."""
         shared = self._master
         shared.new_step(master, gyro_at)
+        rate_at = shared.rate_at
         for lp in self.loops:
-            lp.observe_master(shared, shared.rate_at)
+            lp.observe_master(shared, rate_at)
 
     def nav_finite(self) -> bool:
         return all(lp.nav_finite() for lp in self.loops)

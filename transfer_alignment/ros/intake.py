@@ -31,7 +31,7 @@ from typing import Any, Mapping
 
 from transfer_alignment.align.aligner import Aligner
 from transfer_alignment.align.params import Param
-from transfer_alignment.align.types import AlignmentOutput
+from transfer_alignment.align.types import AlignmentOutput, ImuSample
 
 from . import convert as C
 from .diagnostics import InputCounters
@@ -42,6 +42,8 @@ MASTER_FIX = "master/fix"
 MASTER_IMU = "master/imu"
 #: The input topics of the contract, in the order of the diagnostics.
 INPUT_TOPICS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX, MASTER_IMU)
+
+_new_tuple = tuple.__new__
 
 #: Odometry or fix messages held while waiting for their partner (1 s at 100 Hz).
 PAIR_BUFFER = 100
@@ -108,6 +110,9 @@ class MessageIntake:
         #: is a set lookup; forgotten with the learnt ids).
         self._frames_ok: set[tuple[str, str, str]] = set()
         self._slave_frd = bool(values["slave_frd"])
+        #: IMU topic -> (the gyro and accel covariance tuples of its latest message, their
+        #: conversion): a bulk decoder shares one tuple among many messages.
+        self._imu_covs: dict[str, tuple] = {}
         self._waiting: dict[str, OrderedDict[int, Any]] = {MASTER_ODOMETRY: OrderedDict(),
                                                           MASTER_FIX: OrderedDict()}
 
@@ -162,9 +167,18 @@ class MessageIntake:
             if reason:
                 self.counters[topic].reject(reason)
                 return []
-        sample = C.imu_from_fields(f, flipped)
+        known = self._imu_covs.get(topic)
+        if (known is not None and f.gyro_cov is known[0] and f.accel_cov is known[1]
+                and not flipped):
+            # imu_from_fields' sample (the named tuple made without its Python __new__)
+            sample = _new_tuple(ImuSample, (f.t, f.gyro, f.accel, known[2], known[3]))
+        else:
+            sample = C.imu_from_fields(f, flipped)
+            if type(f.gyro_cov) is tuple and type(f.accel_cov) is tuple:   # immutable
+                self._imu_covs[topic] = (f.gyro_cov, f.accel_cov, sample.gyro_cov,
+                                         sample.accel_cov)
         self._last_ns[topic] = f.ns
-        return self._hand_over(topic, sample.t, rejected_key, handler, sample)[0]
+        return self._hand_over(topic, f.t, rejected_key, handler, sample)[0]
 
     def flush(self) -> list[AlignmentOutput]:
         """End of input (a recording): the aligner processes what it still holds."""
