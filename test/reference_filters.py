@@ -14,6 +14,7 @@ from scipy.linalg import lapack
 
 from transfer_alignment.filters import adaptive_hinf, base, hinf
 from transfer_alignment.filters import kalman as kalman_module
+from transfer_alignment.filters.noise_adaptation import RHO_MAX
 
 
 def cholesky_lower(A):
@@ -90,6 +91,40 @@ class _Kernels:
     def hinf_posterior(Y, xi, lw):
         P = hinf_posterior(Y, xi, lw)
         return (False, Y) if P is None else (True, P)
+
+
+def sage_husa(est, innovation, HPHt, R0):
+    """``SageHusaR.adapt`` of the estimator ``est`` (a fresh ``SimpleNamespace(k=0, r=None,
+    c0=None, c1=None, e_prev=None)`` before the first update) with its ``memory``, ``gate``,
+    ``ceiling`` and ``colour``, as it was in numpy; returns R_hat."""
+    d0 = np.diag(R0).copy()
+    hph = np.diag(HPHt)
+    r_prev = d0 if est.r is None else np.maximum(est.r, d0)
+    e2 = np.minimum(np.square(innovation), est.gate ** 2 * (hph + r_prev))
+    sample = e2 - hph
+    b = math.exp(-1.0 / est.memory)
+    est.k += 1
+    d = (1.0 - b) / (1.0 - b ** est.k)
+    e = np.sign(innovation) * np.sqrt(e2)
+    if est.r is None:
+        est.r, est.c0 = sample, e2
+    else:
+        est.r = (1.0 - d) * est.r + d * sample
+        est.c0 = (1.0 - d) * est.c0 + d * e2
+    if est.e_prev is not None:
+        lag = e * est.e_prev
+        est.c1 = lag if est.c1 is None else (1.0 - d) * est.c1 + d * lag
+    est.e_prev = e
+    est.r = np.clip(est.r, 0.0, est.ceiling * d0)
+    if not est.colour or est.c1 is None:
+        rho = np.zeros_like(est.r)
+    else:
+        with np.errstate(invalid="ignore", divide="ignore"):
+            rho = np.clip(np.where(est.c0 > 0.0, est.c1 / est.c0, 0.0), 0.0, RHO_MAX)
+    v = est.r * (1.0 + rho) / (1.0 - rho)
+    R = np.array(R0, dtype=float, copy=True)
+    R.flat[::R.shape[0] + 1] += np.maximum(v - d0, 0.0)
+    return R
 
 
 def use_reference(monkeypatch) -> None:

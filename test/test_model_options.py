@@ -263,6 +263,35 @@ def test_flexure_discretisation_is_the_exact_second_order_markov_process(T):
     assert Phi[d, d] == 1.0 and Qd[d, d] == pytest.approx(4e-8 * T, rel=1e-12)
 
 
+@pytest.mark.parametrize("model", aug.MODELS)
+@pytest.mark.parametrize("delay, lever", [(False, False), (True, False), (False, True),
+                                          (True, True)])
+def test_compiled_scaled_discretisation_is_the_numpy_chain(model, delay, lever):
+    """aug.ScaledDiscretisation (one compiled call) against core_system_matrix, system_matrix,
+    core_noise_input, noise and discretise scaled to filter units, at random states over two
+    steps (its arrays reused), the flexure noise changed between them: equal to rounding."""
+    rng = np.random.default_rng(len(model) + 2 * delay + 4 * lever)
+    lay = aug.layout(model, delay, lever)
+    S = np.exp(rng.uniform(-5.0, 15.0, lay.n))
+    step = aug.ScaledDiscretisation(lay, S)
+    sigma, beta = np.radians([0.1, 0.05, 0.02]), np.array([1.0, 2.5, 8.0])
+    for k, T in enumerate((0.1, 0.37)):
+        C = att.dcm_from_euler(*rng.uniform(-1.5, 1.5, 3))
+        v, f = rng.normal(0.0, 50.0, 3), np.array([0.3, -1.0, 9.8]) + rng.normal(0.0, 1.0, 3)
+        lat, h = rng.uniform(-1.2, 1.2), rng.uniform(0.0, 9000.0)
+        Qc12 = np.diag(rng.uniform(1e-9, 1e-7, 6))
+        Qc12[0, 1] = Qc12[1, 0] = 1e-10                # a slave covariance from its messages
+        if k:
+            sigma, beta = 2.0 * sigma, beta + 0.5
+        F = aug.system_matrix(lay, aug.core_system_matrix(lay, lat, h, v, f, C), beta)
+        G, Qc = aug.noise(lay, aug.core_noise_input(lay, C), Qc12, sigma, beta, 3e-4)
+        Phi, Qd = aug.discretise(lay, F, G, Qc, T)
+        Phi_s, Qd_s = step(lat, h, v, f, C, Qc12, sigma, beta, 3e-4, T)
+        np.testing.assert_allclose(Phi_s, Phi * S[:, None] / S[None, :], rtol=1e-13, atol=0)
+        np.testing.assert_allclose(Qd_s, Qd * S[:, None] * S[None, :], rtol=1e-13, atol=0)
+        assert np.array_equal(Phi_s != 0.0, Phi != 0.0)
+
+
 def test_paper_model_discretisation_is_unchanged():
     Phi, Qd, Phi12, Qd12 = _augmented_step(aug.layout(), 0.1, np.zeros(3), np.ones(3), 0.0)
     np.testing.assert_array_equal(Phi, Phi12)

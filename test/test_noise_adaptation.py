@@ -121,6 +121,43 @@ def test_one_outlier_moves_a_gated_estimate_far_less_than_an_ungated_one():
     assert open_.adapt(bad, zero, R0)[0, 0] > 1e3
 
 
+@pytest.mark.parametrize("colour", [False, True])
+def test_the_compiled_estimate_follows_the_numpy_reference_to_rounding(colour):
+    """300 updates with outliers beyond the gate, a zero innovation and a wide ceiling: R_hat
+    and the estimator's state as the numpy implementation gives them (test/
+    reference_filters.py), update by update."""
+    from types import SimpleNamespace
+
+    import reference_filters as ref
+
+    rng = np.random.default_rng(12)
+    R0 = random_spd(rng, M, 0.01)
+    est = SageHusaR(memory=20.0, gate=3.0, ceiling=30.0, colour=colour)
+    oracle = SimpleNamespace(k=0, r=None, c0=None, c1=None, e_prev=None, memory=20.0,
+                             gate=3.0, ceiling=30.0, colour=colour)
+    adapted = 0
+    for k in range(300):
+        delta = rng.normal(size=M) * (0.3 if k % 50 < 25 else 0.05)
+        if k % 11 == 0:
+            delta[k % M] = 40.0 * (-1) ** k
+        if k == 7:
+            delta[1] = 0.0
+        HPHt = random_spd(rng, M, 0.001)
+        R = est.adapt(delta, HPHt, R0)
+        R_ref = ref.sage_husa(oracle, delta, HPHt, R0)
+        assert R == pytest.approx(R_ref, rel=1e-12, abs=1e-18)
+        adapted += np.any(np.diag(R) > np.diag(R0))
+        assert est.r == pytest.approx(oracle.r, rel=1e-12, abs=1e-18)
+        assert est.c0 == pytest.approx(oracle.c0, rel=1e-12, abs=1e-18)
+        assert (est.c1 is None) == (oracle.c1 is None)
+        if est.c1 is not None:
+            assert est.c1 == pytest.approx(oracle.c1, rel=1e-12, abs=1e-18)
+    assert adapted > 30                                         # R_hat above the floor
+    bad = np.array([np.nan, 0.1, 0.1])                         # nan propagates as in numpy
+    assert np.isnan(est.adapt(bad, HPHt, R0)[0, 0]) and np.isnan(
+        ref.sage_husa(oracle, bad, HPHt, R0)[0, 0])
+
+
 def test_the_noise_estimate_refuses_a_changing_measurement_size_and_bad_constants():
     est = SageHusaR()
     est.adapt(np.zeros(2), np.zeros((2, 2)), np.eye(2))

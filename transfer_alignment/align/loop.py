@@ -170,8 +170,8 @@ class ErrorStateLoop:
         self._instantaneous = p["slave_imu_sampling"] == "instantaneous"
         self._slave_means.start(s.t, s.gyro_flu, s.accel_flu)
         self._S = S = aug.scale(L, state_scale(lat, h))
-        #: Phi and Qd from SI to filter units: Phi_ij S_i / S_j, Qd_ij S_i S_j.
-        self._S_phi, self._S_qd = S[:, None] / S[None, :], S[:, None] * S[None, :]
+        #: Phi and Qd in filter units.
+        self._discrete = aug.ScaledDiscretisation(L, S)
         self._fed_back = L.fed_back
         sigma, beta = flexure_rfu(p)
         #: (params, flexure_rfu(params)) of the latest epoch.
@@ -306,19 +306,15 @@ class ErrorStateLoop:
             n = max(self._accel_n, 1)
             accel_rfu = np.asarray(self._accel_sum_rfu) / n
             f_enu = C @ accel_rfu
-            L = self.layout
             p = self.params
             if self._flexure[0] is not p:
                 self._flexure = p, flexure_rfu(p)
             sigma, beta = self._flexure[1]
-            F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
-                                                            f_enu, C), beta)
             Qc, self.noise_sources["process_noise_source"] = process_noise(
                 p, self._slave_cov[1], self._slave_cov[0], T / n)
-            G, Qc = aug.noise(L, aug.core_noise_input(L, C), Qc, sigma, beta,
-                              p["delay_random_walk_ms_rt_s"] * 1e-3)
-            Phi, Qd = aug.discretise(L, F, G, Qc, T)
-            self.filter.predict(Phi * self._S_phi, Qd * self._S_qd)
+            self.filter.predict(*self._discrete(sins.lat, sins.h, sins.v_enu, f_enu, C, Qc,
+                                                sigma, beta,
+                                                p["delay_random_walk_ms_rt_s"] * 1e-3, T))
             failure = self._health()
             coasted = failure is None and m is None
             rates = None

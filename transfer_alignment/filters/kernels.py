@@ -312,3 +312,51 @@ def covariance_summary(x, P):
         for j in range(i):
             asym = max(asym, abs(P[i, j] - P[j, i]))
     return finite, dmin, imin, asym, dmax
+
+
+@_jit
+def _fmin(a, b):
+    """numpy's minimum of two floats (nan when either is nan)."""
+    return a + b if a != a or b != b else (a if a < b else b)
+
+
+@_jit
+def _fmax(a, b):
+    """numpy's maximum of two floats (nan when either is nan)."""
+    return a + b if a != a or b != b else (a if a > b else b)
+
+
+@numba.njit(nt.void(_V, _M, _M, nt.intp, _F8, _F8, _F8, nt.boolean, _F8, _V, _V, _V, _V, _M),
+            cache=True)
+def sage_husa(nu, HPHt, R0, k, d, gate, ceiling, colour, rho_max, r, c0, c1, e_prev, R):
+    """Steps 1-5 of ``noise_adaptation.SageHusaR.adapt`` for its ``k``-th update (1: the
+    first) with the fading weight ``d``: the prior innovation ``nu``, ``HPHt`` = H P H^T and
+    the nominal ``R0``; the estimator's state ``r``, ``c0``, ``c1`` (read from the second,
+    third update on) and ``e_prev`` (the gated innovation, read from the second) updated in
+    place, R_hat written into ``R``."""
+    m = nu.shape[0]
+    g2 = gate * gate
+    for i in range(m):
+        d0, hph = R0[i, i], HPHt[i, i]
+        r_prev = d0 if k == 1 else _fmax(r[i], d0)
+        e2 = _fmin(nu[i] * nu[i], g2 * (hph + r_prev))
+        sample = e2 - hph
+        e = math.sqrt(e2) if nu[i] > 0.0 else -math.sqrt(e2) if nu[i] < 0.0 else nu[i] * e2
+        if k == 1:
+            r[i], c0[i] = sample, e2
+        else:
+            r[i] = (1.0 - d) * r[i] + d * sample
+            c0[i] = (1.0 - d) * c0[i] + d * e2
+            lag = e * e_prev[i]
+            c1[i] = lag if k == 2 else (1.0 - d) * c1[i] + d * lag
+        e_prev[i] = e
+        r[i] = _fmin(_fmax(r[i], 0.0), ceiling * d0)
+    for i in range(m):
+        for j in range(m):
+            R[i, j] = R0[i, j]
+    for i in range(m):
+        rho = 0.0
+        if colour and k >= 2 and c0[i] > 0.0:
+            rho = _fmin(_fmax(c1[i] / c0[i], 0.0), rho_max)
+        v = r[i] * (1.0 + rho) / (1.0 - rho)
+        R[i, i] += _fmax(v - R0[i, i], 0.0)

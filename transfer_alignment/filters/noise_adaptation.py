@@ -31,7 +31,8 @@ import math
 
 import numpy as np
 
-from .base import require_positive
+from . import kernels
+from .base import contiguous, require_positive
 
 #: Largest lag-one correlation used by the coloured-noise inflation (factor at most 19).
 RHO_MAX = 0.9
@@ -57,51 +58,29 @@ class SageHusaR:
         self.k = 0
         self.r = None           # rbar (m,)
         self.c0 = None          # faded mean of e_i^2
-        self.c1 = None          # faded mean of e_i(k) e_i(k-1)
-        self._e_prev = None
+        self.c1 = None          # faded mean of e_i(k) e_i(k-1), from the second update on
+        self._c1 = self._e_prev = None
         self.R = None           # the last R_hat
-
-    @property
-    def rho(self) -> np.ndarray | None:
-        """Lag-one correlation per channel in use (zeros without ``colour``)."""
-        if self.r is None:
-            return None
-        if not self.colour or self.c1 is None:
-            return np.zeros_like(self.r)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            rho = np.where(self.c0 > 0.0, self.c1 / self.c0, 0.0)
-        return np.clip(rho, 0.0, RHO_MAX)
 
     def adapt(self, innovation: np.ndarray, HPHt: np.ndarray, R0: np.ndarray) -> np.ndarray:
         """Steps 1-5 for one update: prior ``innovation`` (m,), ``HPHt`` = H P H^T (m, m) and
-        the nominal ``R0`` (m, m); returns R_hat (m, m).  The size of the measurement must not
-        change between updates (ValueError)."""
-        d0 = np.diag(R0).copy()
-        hph = np.diag(HPHt)
-        m = d0.size
-        if self.r is not None and self.r.size != m:
+        the nominal ``R0`` (m, m); returns R_hat (m, m), a new array (compiled:
+        :func:`.kernels.sage_husa`).  The size of the measurement must not change between
+        updates (ValueError)."""
+        R0 = contiguous(R0)
+        m = R0.shape[0]
+        if self.r is None:
+            self.r, self.c0, self._c1, self._e_prev = (np.empty(m) for _ in range(4))
+        elif self.r.size != m:
             raise ValueError(f"noise adaptation: measurement size changed from {self.r.size} "
                              f"to {m}")
-        r_prev = d0 if self.r is None else np.maximum(self.r, d0)
-        e2 = np.minimum(np.square(innovation), self.gate ** 2 * (hph + r_prev))
-        sample = e2 - hph
         b = math.exp(-1.0 / self.memory)
         self.k += 1
-        d = (1.0 - b) / (1.0 - b ** self.k)
-        e = np.sign(innovation) * np.sqrt(e2)
-        if self.r is None:
-            self.r, self.c0 = sample, e2
-        else:
-            self.r = (1.0 - d) * self.r + d * sample
-            self.c0 = (1.0 - d) * self.c0 + d * e2
-        if self._e_prev is not None:
-            lag = e * self._e_prev
-            self.c1 = lag if self.c1 is None else (1.0 - d) * self.c1 + d * lag
-        self._e_prev = e
-        self.r = np.clip(self.r, 0.0, self.ceiling * d0)
-        rho = self.rho
-        v = self.r * (1.0 + rho) / (1.0 - rho)
-        R = np.array(R0, dtype=float, copy=True)
-        R.flat[::m + 1] += np.maximum(v - d0, 0.0)
+        R = np.empty((m, m))
+        kernels.sage_husa(contiguous(innovation), contiguous(HPHt), R0, self.k,
+                          (1.0 - b) / (1.0 - b ** self.k), self.gate, self.ceiling,
+                          self.colour, RHO_MAX, self.r, self.c0, self._c1, self._e_prev, R)
+        if self.k >= 2:
+            self.c1 = self._c1
         self.R = R
         return R

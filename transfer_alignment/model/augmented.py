@@ -276,10 +276,8 @@ def noise(lay: Layout, G12, Qc12, flexure_sigma_rfu=(0.0, 0.0, 0.0),
     ``delay_random_walk_s_rt_s^2``, s^2/s)."""
     driven, psd = [], []
     if lay.flexure_rate is not None:
-        b = np.asarray(flexure_beta_rfu, dtype=float)
-        s = np.asarray(flexure_sigma_rfu, dtype=float)
         driven += list(range(lay.flexure_rate.start, lay.flexure_rate.stop))
-        psd += (4.0 * b ** 3 * s * s).tolist()
+        psd += flexure_psd(flexure_sigma_rfu, flexure_beta_rfu).tolist()
     if lay.delay is not None:
         driven.append(lay.delay.start)
         psd.append(delay_random_walk_s_rt_s ** 2)
@@ -292,6 +290,14 @@ def noise(lay: Layout, G12, Qc12, flexure_sigma_rfu=(0.0, 0.0, 0.0),
     Qc[:em.N_NOISE, :em.N_NOISE] = Qc12
     Qc[em.N_NOISE:, em.N_NOISE:] = np.diag(psd) if k else np.zeros((0, 0))
     return G, Qc
+
+
+def flexure_psd(flexure_sigma_rfu, flexure_beta_rfu) -> np.ndarray:
+    """PSD (3,) of the white noise driving each flexure rate, ``4 beta^3 sigma^2``
+    (rad^2/s^3; sigma rad, beta rad/s per RFU axis)."""
+    b = np.asarray(flexure_beta_rfu, dtype=float)
+    s = np.asarray(flexure_sigma_rfu, dtype=float)
+    return 4.0 * b ** 3 * s * s
 
 
 def discretise(lay: Layout, F, G, Qc, T: float):
@@ -351,3 +357,40 @@ def nav_rate_of_body(C_b_n, gyro_rad_s, lat: float, h: float, v_enu) -> np.ndarr
     ``C_b_n``) relative to the ENU frame: ``C_b_n omega_ib^b - omega_in^n``."""
     return np.asarray(C_b_n, dtype=float) @ np.asarray(gyro_rad_s, dtype=float) - \
         earth.nav_rate_enu(lat, h, v_enu)
+
+
+class ScaledDiscretisation:
+    """Phi and Qd of :func:`discretise` for the model of :func:`core_system_matrix`,
+    :func:`system_matrix`, :func:`core_noise_input` and :func:`noise`, in the filter's units
+    ``S`` (filter units per SI unit of each state: ``Phi_ij S_i / S_j``, ``Qd_ij S_i S_j``),
+    in one compiled call (:func:`.kernels.scaled_discrete_model`) into two arrays it owns and
+    overwrites at every call (read them before the next)."""
+
+    def __init__(self, lay: Layout, S):
+        S = np.asarray(S, dtype=float)
+        self.layout = lay
+        self._S_phi = np.ascontiguousarray(S[:, None] / S[None, :])
+        self._S_qd = np.ascontiguousarray(S[:, None] * S[None, :])
+        self._Phi, self._Qd = np.empty((lay.n, lay.n)), np.empty((lay.n, lay.n))
+        self._flex = -1 if lay.flexure_angle is None else lay.flexure_angle.start
+        self._delay = -1 if lay.delay is None else lay.delay.start
+        #: (sigma, beta, their flexure_psd) of the latest call.
+        self._psd_of: tuple = (None, None, np.zeros(3))
+
+    def __call__(self, lat: float, h: float, v_enu, f_enu, C_b_n, Qc12, flexure_sigma_rfu,
+                 flexure_beta_rfu, delay_random_walk_s_rt_s: float, T: float):
+        """(Phi, Qd) over the step ``T`` (s) at the arguments of :func:`core_system_matrix`,
+        the sensor PSD ``Qc12`` (6x6) and the noise parameters of :func:`noise`."""
+        sigma, beta, psd = self._psd_of
+        if self._flex >= 0 and (sigma is not flexure_sigma_rfu or beta is not flexure_beta_rfu):
+            sigma, beta = flexure_sigma_rfu, flexure_beta_rfu
+            psd = flexure_psd(sigma, beta)
+            self._psd_of = sigma, beta, psd
+        c = np.ascontiguousarray
+        kernels.scaled_discrete_model(
+            self.layout.full, float(lat), float(h), c(v_enu, dtype=float),
+            c(f_enu, dtype=float), c(C_b_n, dtype=float), c(Qc12, dtype=float), self._flex,
+            c(beta if self._flex >= 0 else psd, dtype=float), psd, self._delay,
+            float(delay_random_walk_s_rt_s) ** 2, float(T), self._S_phi, self._S_qd,
+            self._Phi, self._Qd)
+        return self._Phi, self._Qd

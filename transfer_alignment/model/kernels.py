@@ -2,8 +2,9 @@
 paper's core (:func:`.error_model.system_matrix`) and of the full core
 (:func:`.full_model.system_matrix`), the Taylor discretisation of the 12 core states
 (:func:`.error_model.discretise`, ``"taylor"``) and the exact discretisation of the flexure
-states (:func:`.augmented.discretise`), each one call from Python: at these sizes numpy's call
-overhead costs more than the arithmetic.
+states (:func:`.augmented.discretise`), each one call from Python, and all of them with the
+scaling to the filter's units in one (:func:`scaled_discrete_model`, the time update of an
+epoch): at these sizes numpy's call overhead costs more than the arithmetic.
 
 The equations are in the docstrings of those functions; the flexure's is the closed form of
 the critically damped second-order Gauss-Markov process, which test_error_model.py checks
@@ -229,3 +230,52 @@ def flexure(beta, psd, T):
         Qd[i, 3 + i] = Qd[3 + i, i] = q * (i1 - b * i2)
         Qd[3 + i, 3 + i] = q * (i0 - 2.0 * b * i1 + b * b * i2)
     return Phi, Qd
+
+
+@numba.njit(nt.void(nt.boolean, _F8, _F8, _V, _V, _M, _M, nt.intp, _V, _V, nt.intp, _F8, _F8,
+                    _M, _M, _M, _M), cache=True)
+def scaled_discrete_model(full, lat, h, v, f, C, Qc, flex, beta, psd, delay, delay_psd, T,
+                          S_phi, S_qd, Phi, Qd):
+    """Phi and Qd (n x n) of ``augmented.discretise`` over T (s) of the model of
+    ``augmented.system_matrix`` and ``augmented.noise``, in the filter's units
+    (``Phi * S_phi``, ``Qd * S_qd``), written into ``Phi`` and ``Qd``: the core of
+    :func:`full_system_matrix` (``full``) or :func:`paper_system_matrix` at ``lat``, ``h``,
+    ``v``, ``f``, ``C`` with G of ``noise_input_matrix(C)`` and the sensor PSD ``Qc`` (6x6)
+    by :func:`taylor`; the flexure (angles from state ``flex``, rates after them; -1: none) by
+    :func:`flexure` with ``beta`` and the rate noises' ``psd``; the delay state ``delay`` (-1:
+    none) a random walk of PSD ``delay_psd``; the other extra states constants."""
+    if full:
+        F = full_system_matrix(lat, h, v[0], v[1], v[2], f[0], f[1], f[2], C)
+    else:
+        F = paper_system_matrix(lat, h, v[0], v[1], v[2], f[0], f[1], f[2], C)
+    G = np.zeros((12, 6))
+    rv, nv, ra = (3, 3, 0) if full else (2, 2, 4)
+    for i in range(3):
+        for j in range(3):
+            if i < nv:
+                G[rv + i, j] = C[i, j]
+            G[ra + i, 3 + j] = -C[i, j]
+    Phi12, Qd12 = taylor(F, G, Qc, T)
+    n = Phi.shape[0]
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] = 0.0
+            Qd[i, j] = 0.0
+        if i >= 12:
+            Phi[i, i] = 1.0
+    for i in range(12):
+        for j in range(12):
+            Phi[i, j] = Phi12[i, j]
+            Qd[i, j] = Qd12[i, j]
+    if flex >= 0:
+        Phi_f, Qd_f = flexure(beta, psd, T)
+        for i in range(6):
+            for j in range(6):
+                Phi[flex + i, flex + j] = Phi_f[i, j]
+                Qd[flex + i, flex + j] = Qd_f[i, j]
+    if delay >= 0:
+        Qd[delay, delay] = delay_psd * T
+    for i in range(n):
+        for j in range(n):
+            Phi[i, j] *= S_phi[i, j]
+            Qd[i, j] *= S_qd[i, j]
