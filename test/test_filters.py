@@ -525,6 +525,28 @@ def test_covariance_health_test_reads_finiteness_sign_and_symmetry():
     assert covariance_fault(x[:, None][:, 0], np.asfortranarray(P), 1e-6) is None
 
 
+def test_innovation_statistics_are_the_innovation_covariance_and_its_quadratic_form():
+    """align/health.innovation_statistics on the compiled kernel: S = H P H^T + R and
+    nu^T S^-1 nu as numpy gives them; numpy's solve where S is not positive definite."""
+    from types import SimpleNamespace
+
+    from transfer_alignment.align.health import innovation_statistics
+
+    rng = np.random.default_rng(4)
+    for n, m in ((12, 5), (21, 6), (25, 6)):
+        P, R, H = random_spd(rng, n), random_spd(rng, m, 0.1), rng.normal(size=(m, n))
+        d = SimpleNamespace(innovation=rng.normal(size=m), P_used=P)
+        S, nis = innovation_statistics(d, H, R)
+        S_ref = H @ P @ H.T + R
+        assert _close(S, S_ref, 1e-12) and np.array_equal(S - R, (S - R).T)
+        assert nis == pytest.approx(d.innovation @ np.linalg.solve(S_ref, d.innovation),
+                                    rel=1e-10)
+    R = -2.0 * np.diag(np.diag(H @ P @ H.T))       # S indefinite: the solve's answer
+    S, nis = innovation_statistics(d, H, R)
+    assert nis == pytest.approx(float(d.innovation @ np.linalg.solve(S, d.innovation)),
+                                rel=1e-12)
+
+
 def test_kernels_agree_with_the_reference_on_a_simulated_flights_epochs(monkeypatch):
     """Every predict and update of the default bank (full15 and full21, the adaptive filter)
     over the first 20 s of the short flight, redone by the numpy reference from the same

@@ -292,6 +292,27 @@ def test_compiled_scaled_discretisation_is_the_numpy_chain(model, delay, lever):
         assert np.array_equal(Phi_s != 0.0, Phi != 0.0)
 
 
+@pytest.mark.parametrize("model", aug.MODELS)
+@pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
+def test_compiled_scaled_measurement_matrix_is_the_numpy_one(model, attitude):
+    """aug.scaled_measurement_matrix (one compiled call) against core_measurement_matrix and
+    measurement_matrix, and divided by the scale, with delay and lever arm: equal to rounding;
+    an unknown attitude mode is refused."""
+    rng = np.random.default_rng(len(model))
+    for delay, lever in ((False, False), (True, True), (True, False), (False, True)):
+        lay = aug.layout(model, delay, lever)
+        S = np.exp(rng.uniform(-5.0, 15.0, lay.n))
+        C_ref, C_m = (att.dcm_from_euler(*rng.uniform(-1.2, 1.2, 3)) for _ in range(2))
+        w, v_dot, omega = (rng.normal(0.0, 0.5, 3) for _ in range(3))
+        H = aug.measurement_matrix(lay, aug.core_measurement_matrix(lay, C_ref, attitude),
+                                   C_ref, C_m, w, v_dot, omega)
+        Hk, Hs = aug.scaled_measurement_matrix(lay, S, C_ref, attitude, C_m, w, v_dot, omega)
+        np.testing.assert_allclose(Hk, H, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(Hs, H / S, rtol=1e-13, atol=1e-15 / S.min())
+    with pytest.raises(ValueError, match="attitude"):
+        aug.scaled_measurement_matrix(lay, S, C_ref, "quaternion")
+
+
 def test_paper_model_discretisation_is_unchanged():
     Phi, Qd, Phi12, Qd12 = _augmented_step(aug.layout(), 0.1, np.zeros(3), np.ones(3), 0.0)
     np.testing.assert_array_equal(Phi, Phi12)

@@ -48,7 +48,7 @@ class Consistency:
     def check(self, t: float, diag, p: dict, nis: float) -> Failure | None:
         """After the update at ``t`` (s) with the filter's ``diag`` (filters/base.py), under
         the parameters ``p``; ``nis``: the update's normalised innovation squared against the
-        nominal R (:func:`nominal_nis`), so that an adapted R cannot hide a divergence."""
+        nominal R (:func:`innovation_statistics`), so that an adapted R cannot hide a divergence."""
         if not (diag.positivity_failed or diag.fallback):
             self._positivity_since = None
         elif self._positivity_since is None:
@@ -77,12 +77,16 @@ class Consistency:
         return None
 
 
-def nominal_nis(diag, H: np.ndarray, R: np.ndarray) -> float:
-    """Delta^T (H P_used H^T + R)^-1 Delta of an update's ``diag`` for the nominal ``R`` (the
-    filter's own NIS when it did not adapt R; H and R in the filter's units)."""
-    S = H @ diag.P_used @ H.T + R
-    d = np.asarray(diag.innovation, dtype=float)
-    return float(d @ np.linalg.solve(S, d))
+def innovation_statistics(diag, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, float]:
+    """(S, Delta^T S^-1 Delta) of an update's ``diag`` with S = H P_used H^T + R for the
+    nominal ``R`` (the filter's own NIS when it did not adapt R; H and R in the filter's
+    units), in one compiled call (:func:`.kernels.innovation_cov`; numpy's solve where S is
+    not positive definite)."""
+    d = contiguous(diag.innovation)
+    S, nis = kernels.innovation_cov(contiguous(H), contiguous(diag.P_used), contiguous(R), d)
+    if nis != nis:
+        nis = float(d @ np.linalg.solve(S, d))
+    return S, nis
 
 
 class SlaveGravity:

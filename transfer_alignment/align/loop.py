@@ -33,7 +33,8 @@ from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
 from .averaging import MasterAverage
-from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
+from .health import (Consistency, Failure, SlaveGravity, covariance_fault,
+                     innovation_statistics)
 from .noise import measurement_noise, process_noise
 from .reference import mounting_dcm_flu, slave_point
 from .sync import MasterAt, MasterBuffer
@@ -367,25 +368,24 @@ class ErrorStateLoop:
         L = self.layout
         how = p["attitude_measurement"]
         if p["master_averaging"] and self.average.held:     # z the held samples' mean
-            (z, n_mean), H = self.averaged_residual(), aug.core_measurement_matrix(
-                L, C_ref_rfu, how)
+            z, n_mean = self.averaged_residual()
         else:
-            (z, H), n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                                                  how), 1
+            z, n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                             how)[0], 1
+        v_dot = omega = C_m_rfu = w_m_rfu = None
+        if L.delay is not None:
+            v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h, self._last_gyro_rfu,
+                              accel_rfu)[1]
+            omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
+        if L.lever_arm is not None:
+            C_m_rfu, w_m_rfu = att.dcm_rfu_from_flu(C_m_flu), att.flu_to_rfu(gyro_m_flu)
+        H, Hs = aug.scaled_measurement_matrix(L, self._S, C_ref_rfu, how, C_m_rfu, w_m_rfu,
+                                              v_dot, omega)
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
             p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
                                 else np.diag(np.asarray(m.att_cov_enu, float)).copy())
-        if L.extra:
-            v_dot = omega = None
-            if L.delay is not None:
-                v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h,
-                                  self._last_gyro_rfu, accel_rfu)[1]
-                omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
-            H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
-                                       att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
-            Hs = H / self._S[None, :]
             diag = self.filter.update(z, Hs, R)
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
@@ -394,14 +394,16 @@ class ErrorStateLoop:
             sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
         else:
             sins.set_vertical(h_ref, float(v_ref[2]))
-        self.last_nis = nis = (nominal_nis(diag, Hs, R) if getattr(
-            self.filter, "noise_adaptation", "none") != "none" else diag.normalised_innovation_sq)
+        S, nis = innovation_statistics(diag, Hs, R)
+        if getattr(self.filter, "noise_adaptation", "none") == "none":
+            nis = diag.normalised_innovation_sq
+        self.last_nis = nis
         failure = self._health() or self._consistency.check(t, diag, p, nis)
         if failure:
             return failure
         self.xi = diag.xi
         self.innovation = np.asarray(diag.innovation, dtype=float)
-        self.innovation_cov = Hs @ diag.P_used @ Hs.T + R
+        self.innovation_cov = S
         if p["correction"] == "feedback":
             self._feed_back()
         return None

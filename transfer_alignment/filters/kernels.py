@@ -360,3 +360,37 @@ def sage_husa(nu, HPHt, R0, k, d, gate, ceiling, colour, rho_max, r, c0, c1, e_p
             rho = _fmin(_fmax(c1[i] / c0[i], 0.0), rho_max)
         v = r[i] * (1.0 + rho) / (1.0 - rho)
         R[i, i] += _fmax(v - R0[i, i], 0.0)
+
+
+@numba.njit(nt.Tuple((_M, _F8))(_M, _M, _M, _V), cache=True)
+def innovation_cov(H, P, R, nu):
+    """(S, nu^T S^-1 nu) with the innovation covariance S = H P H^T + R (H P H^T exactly
+    symmetric: its lower triangle mirrored); the quadratic form nan when S is not positive
+    definite (its lower triangle read)."""
+    m, n = H.shape
+    HP = np.zeros((m, n))
+    for i in range(m):
+        for k in range(n):
+            h = H[i, k]
+            if h != 0.0:
+                for j in range(n):
+                    HP[i, j] += h * P[k, j]
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += HP[i, k] * H[j, k]
+            S[i, j] = s + R[i, j]
+            S[j, i] = s + R[j, i]
+    c = np.empty((m, m))
+    if not _cholesky(S, c):
+        return S, math.nan
+    y = np.empty((m, 1))
+    for i in range(m):
+        y[i, 0] = nu[i]
+    _forward(c, y)
+    q = 0.0
+    for i in range(m):
+        q += y[i, 0] * y[i, 0]
+    return S, q

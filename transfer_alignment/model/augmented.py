@@ -352,6 +352,30 @@ def measurement_matrix(lay: Layout, H12, C_ref, C_master=None, w_master_rad_s=No
     return H
 
 
+_ZERO3, _EYE3 = np.zeros(3), np.eye(3)
+
+
+def scaled_measurement_matrix(lay: Layout, S, C_ref, attitude: str = "euler", C_master=None,
+                              w_master_rad_s=None, v_dot_ref_enu=None, omega_ref_enu=None):
+    """(H, H / S): :func:`measurement_matrix` on :func:`core_measurement_matrix` at ``C_ref``
+    (same arguments) and in the filter's units (``S``: filter units per SI unit of each
+    state), in one compiled call (:func:`.kernels.measurement_matrix`)."""
+    em._check_mode(attitude)
+    c = np.ascontiguousarray
+
+    def start(s):
+        return -1 if s is None else s.start
+
+    lever, delay = lay.lever_arm is not None, lay.delay is not None
+    return kernels.measurement_matrix(
+        lay.full, attitude == "euler", c(C_ref, dtype=float),
+        c(C_master, dtype=float) if lever else _EYE3,
+        c(w_master_rad_s, dtype=float) if lever else _ZERO3,
+        c(v_dot_ref_enu, dtype=float) if delay else _ZERO3,
+        c(omega_ref_enu, dtype=float) if delay else _ZERO3, start(lay.mounting),
+        start(lay.flexure_angle), start(lay.delay), start(lay.lever_arm), c(S, dtype=float))
+
+
 def nav_rate_of_body(C_b_n, gyro_rad_s, lat: float, h: float, v_enu) -> np.ndarray:
     """Rotation rate (ENU, rad/s) of a body with rate ``gyro_rad_s`` (omega_ib^b, body axes of
     ``C_b_n``) relative to the ENU frame: ``C_b_n omega_ib^b - omega_in^n``."""

@@ -279,3 +279,65 @@ def scaled_discrete_model(full, lat, h, v, f, C, Qc, flex, beta, psd, delay, del
         for j in range(n):
             Phi[i, j] *= S_phi[i, j]
             Qd[i, j] *= S_qd[i, j]
+
+
+@numba.njit(nt.Tuple((_M, _M))(nt.boolean, nt.boolean, _M, _M, _V, _V, _V, nt.intp, nt.intp,
+                               nt.intp, nt.intp, _V), cache=True)
+def measurement_matrix(full, euler, C_ref, C_master, w_master, v_dot, omega, mount, flex,
+                       delay, lever, S):
+    """(H, H / S) of ``augmented.measurement_matrix`` on the core's H of
+    ``augmented.core_measurement_matrix`` at ``C_ref`` (the attitude Jacobian of
+    ``error_model.attitude_jacobian``, ``euler`` or dcm), n = ``S.size`` states: the first state
+    of each extra block ``mount``, ``flex`` (angles), ``delay``, ``lever`` (-1: absent) and what
+    its columns need (``C_master``, ``w_master`` for the lever arm; ``v_dot``, ``omega`` for the
+    delay); ``S`` the filter units per SI unit of each state."""
+    n = S.shape[0]
+    nv = 3 if full else 2
+    m = nv + 3
+    rv, ra = (3, 0) if full else (2, 4)         # velocity and attitude state columns
+    H1 = np.zeros((3, 3))
+    if euler:
+        t11, t12, t13 = C_ref[0, 0], C_ref[0, 1], C_ref[0, 2]
+        t21, t22, t23 = C_ref[1, 0], C_ref[1, 1], C_ref[1, 2]
+        t31, t32, t33 = C_ref[2, 0], C_ref[2, 1], C_ref[2, 2]
+        cy2 = t12 * t12 + t22 * t22
+        cr2 = t31 * t31 + t33 * t33
+        cy = math.sqrt(cy2)
+        H1[0, 0], H1[0, 1], H1[0, 2] = t12 * t32 / cy2, t22 * t32 / cy2, -1.0
+        H1[1, 0], H1[1, 1] = -t22 / cy, t12 / cy
+        H1[2, 0], H1[2, 1] = (t21 * t33 - t31 * t23) / cr2, (t31 * t13 - t11 * t33) / cr2
+    else:
+        for i in range(3):
+            H1[i, i] = 1.0
+    H = np.zeros((m, n))
+    for i in range(nv):
+        H[i, rv + i] = 1.0
+    for i in range(3):
+        for j in range(3):
+            H[nv + i, ra + j] = H1[i, j]
+    for b in (mount, flex):
+        if b >= 0:
+            for i in range(3):
+                for j in range(3):
+                    s = 0.0
+                    for k in range(3):
+                        s += H1[i, k] * C_ref[k, j]
+                    H[nv + i, b + j] = -s
+    if delay >= 0:
+        for i in range(nv):
+            H[i, delay] = v_dot[i]
+        for i in range(3):
+            H[nv + i, delay] = -(H1[i, 0] * omega[0] + H1[i, 1] * omega[1]
+                                 + H1[i, 2] * omega[2])
+    if lever >= 0:
+        wx, wy, wz = w_master[0], w_master[1], w_master[2]
+        for i in range(nv):                     # C_master [w x]
+            c0, c1, c2 = C_master[i, 0], C_master[i, 1], C_master[i, 2]
+            H[i, lever] = c1 * wz - c2 * wy
+            H[i, lever + 1] = -c0 * wz + c2 * wx
+            H[i, lever + 2] = c0 * wy - c1 * wx
+    Hs = np.empty((m, n))
+    for i in range(m):
+        for j in range(n):
+            Hs[i, j] = H[i, j] / S[j]
+    return H, Hs
