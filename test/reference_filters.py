@@ -12,7 +12,7 @@ import math
 import numpy as np
 from scipy.linalg import lapack
 
-from transfer_alignment.filters import adaptive_hinf, base, hinf
+from transfer_alignment.filters import adaptive_hinf, base, hinf, kernels
 from transfer_alignment.filters import kalman as kalman_module
 from transfer_alignment.filters.noise_adaptation import RHO_MAX
 
@@ -81,6 +81,12 @@ class _Kernels:
 
     predict = staticmethod(predict)
     lambda_max = staticmethod(lambda_max)
+    WEIGHT_MATRIX = kernels.WEIGHT_MATRIX
+
+    @staticmethod
+    def adaptive_step(x, P, *args):
+        """Always 'take the general path': the adaptive filter's steps one by one."""
+        return 3, x, P, math.nan, math.nan, math.nan, 0, P
 
     @staticmethod
     def kalman(x, P, nu, H, R):

@@ -501,6 +501,59 @@ def test_filters_on_the_kernels_follow_the_numpy_reference_over_a_run(name, para
         assert d.normalised_innovation_sq == pytest.approx(r.normalised_innovation_sq, rel=1e-9)
 
 
+@pytest.mark.parametrize("params", [
+    {}, {"innovation_weight": "identity"}, {"innovation_weight": "innovation"},
+    {"innovation_weight": np.diag(np.linspace(1.0, 3.0, M))},
+    {"hinf_weighting": "initial_std", "noise_adaptation": "sage_husa"},
+    {"xi_min": 5.0, "xi_max": 20.0}, {"xi_min": 1e-3, "xi_max": 0.6},
+    {"zeta": 1e-4, "xi_max": 2.0, "sigma": 0.5}])
+def test_fused_adaptive_step_equals_the_step_by_step_update(params, monkeypatch):
+    """AdaptiveHInfFilter 'adapt_first' in one compiled call (kernels.adaptive_step) against
+    its steps one by one (the call made to decline) over 200 steps with zero innovations and
+    bursts, xi held at its bounds and (43) failing in some: the same to rounding; the fused
+    call did the work where (43) held."""
+    from transfer_alignment.filters import kernels
+
+    Phi, Qd, H, R = mixing_system(7)
+    rng = np.random.default_rng(2)
+    zs = rng.normal(size=(200, M)) * np.where(np.arange(200) % 40 < 5, 30.0, 0.1)[:, None]
+    zs[17] = 0.0
+    fused = kernels.adaptive_step
+
+    def run(step):
+        monkeypatch.setattr(kernels, "adaptive_step", step)
+        f = AdaptiveHInfFilter(np.zeros(N), np.eye(N), **params)
+        out = []
+        for z in zs:
+            f.predict(Phi, Qd)
+            out.append((f.update(z if z.any() else H @ f.x, H, R), f.x.copy(), f.P.copy()))
+        return out
+
+    taken = []
+
+    def counted(*args):
+        r = fused(*args)
+        taken.append(r[0] == 2)
+        return r
+
+    one = run(counted)
+    steps = run(lambda x, P, *a: (3, x, P, math.nan, math.nan, math.nan, 0, P))
+    assert sum(taken) > 100
+    for (d, x, P), (e, x_ref, P_ref) in zip(one, steps):
+        assert _close(x, x_ref, 1e-9) and _close(P, P_ref, 1e-9)
+        assert d.counts == e.counts and d.fallback == e.fallback
+        assert d.xi_bound_active == e.xi_bound_active
+        assert d.xi == pytest.approx(e.xi, rel=1e-9) and (d.phi == e.phi or d.phi
+                                                          == pytest.approx(e.phi, rel=1e-9))
+        assert d.normalised_innovation_sq == pytest.approx(e.normalised_innovation_sq,
+                                                           rel=1e-9, abs=1e-12)
+        assert _close(d.innovation, e.innovation, 1e-9) and d.P_used is not None
+    counts = one[-1][0].counts
+    if params.get("xi_max") == 2.0:
+        assert counts["positivity_failures"] > 0
+    assert counts["xi_min_hits"] + counts["xi_max_hits"] > 0
+
+
 def test_covariance_health_test_reads_finiteness_sign_and_symmetry():
     """align/health.covariance_fault on the compiled summary: the same verdicts as numpy's."""
     from transfer_alignment.align.health import covariance_fault

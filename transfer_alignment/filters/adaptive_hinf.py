@@ -50,6 +50,9 @@ Fallbacks (never a silently non-positive-definite P), counted in ``counts['fallb
 - 'hinf_term_dropped': (33) still fails for the matrix in use with the xi in use (P_cp can
   fail it: for sigma + xi^-p > 1 it is larger than P_z); P_post = its Kalman posterior.
 
+With 'adapt_first', an update where (43) holds (the usual case) is one compiled call
+(:func:`.kernels.adaptive_step`); any other takes the steps one by one.
+
 The paper writes H^T H and I for the measurement weighting (whitened noise); here R is general
 and H^T R^-1 H is used throughout.
 
@@ -77,6 +80,11 @@ ORDERS = ("adapt_first", "check_first")
 INNOVATION_WEIGHTS = ("identity", "innovation")
 #: Values of ``noise_adaptation``.
 NOISE_ADAPTATIONS = ("none", "sage_husa")
+#: ``kernels.adaptive_step``'s weight codes of the named innovation weights, its xi bounds.
+_WEIGHT_CODES = {None: kernels.WEIGHT_R_INV, "identity": kernels.WEIGHT_IDENTITY,
+                 "innovation": kernels.WEIGHT_INNOVATION}
+_BOUNDS = ("", "min", "max")
+_NO_MATRIX = np.zeros((1, 1))
 
 
 class AdaptiveHInfFilter(Filter):
@@ -141,15 +149,32 @@ class AdaptiveHInfFilter(Filter):
         """Steps 1-5 of the module docstring; P becomes the H-infinity posterior for
         ``predict``."""
         x, P, l_w = self.x, self.P, self.l_weights
+        H, R = contiguous(H), contiguous(R)
+        nu = z - H @ x
+        if self.noise_adaptation == "sage_husa":
+            if cholesky_lower(R) is None:
+                raise np.linalg.LinAlgError("R is not positive definite")
+            R = self._noise.adapt(nu, H @ P @ H.T, R)
+        adapt_first = self.order == "adapt_first"
+        if adapt_first:      # the usual case in one compiled call, unless (43) fails
+            W = self.innovation_weight
+            weight, W = ((kernels.WEIGHT_MATRIX, W) if isinstance(W, np.ndarray)
+                         else (_WEIGHT_CODES[W], _NO_MATRIX))
+            status, xo, Y, nis, phi, xi, bound, P_post = kernels.adaptive_step(
+                contiguous(x), contiguous(P), contiguous(nu), H, R, ones_if_none(l_w, len(x)), weight, W,
+                self.zeta, self._noise.gate ** 2 * len(nu), self.xi_min, self.xi_max)
+            if status < 2:
+                raise np.linalg.LinAlgError("H P H^T + R is not positive definite (check R)"
+                                            if status else "R is not positive definite")
+            if status == 2:
+                self.x, self.P, self.xi, self.R = xo, P_post, xi, R
+                return self._diagnostics(xi, phi, nu, nis, xi_bound_active=_BOUNDS[bound],
+                                         P_used=P)
         cR = cholesky_lower(R)
         if cR is None:
             raise np.linalg.LinAlgError("R is not positive definite")
-        if self.noise_adaptation == "sage_husa":
-            R = self._noise.adapt(z - H @ x, H @ P @ H.T, R)
-            cR = cholesky_lower(R)
-        iR = tri_inv_lower(cR)                          # R^-1 = iR^T iR
         self.R = R
-        adapt_first = self.order == "adapt_first"
+        iR = tri_inv_lower(cR)                          # R^-1 = iR^T iR
         s = kalman_step(x, P, z, H, R)
         phi = self._phi(s.innovation, iR, s.nis)
         if adapt_first:

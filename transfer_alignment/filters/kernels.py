@@ -394,3 +394,57 @@ def innovation_cov(H, P, R, nu):
     for i in range(m):
         q += y[i, 0] * y[i, 0]
     return S, q
+
+
+#: Values of ``weight`` of :func:`adaptive_step` (``AdaptiveHInfFilter.innovation_weight``).
+WEIGHT_R_INV, WEIGHT_MATRIX, WEIGHT_INNOVATION, WEIGHT_IDENTITY = 0, 1, 2, 3
+
+
+@numba.njit(nt.Tuple((nt.intp, _V, _M, _F8, _F8, _F8, nt.intp, _M))(
+    _V, _M, _V, _M, _M, _V, nt.intp, _M, _F8, _F8, _F8, _F8), cache=True)
+def adaptive_step(x, P, nu, H, R, lw, weight, W, zeta, q_cap, xi_min, xi_max):
+    """``AdaptiveHInfFilter.update`` with ``order`` 'adapt_first' where condition (43) holds,
+    in one call: the Kalman step of :func:`kalman` with the innovation ``nu``, Eq. 52's
+    phi = zeta / (n q) (q = nu^T W nu: ``weight`` WEIGHT_R_INV for R^-1, WEIGHT_MATRIX for
+    ``W``, WEIGHT_INNOVATION for the NIS up to ``q_cap``, WEIGHT_IDENTITY for I; inf when
+    q = 0), xi of Eq. 51 with :func:`lambda_max` clipped to [``xi_min``, ``xi_max``] and the
+    posterior of :func:`hinf_posterior` (L = diag(``lw``)).  Returns (status, x+, Y, NIS, phi,
+    xi, bound: 0, 1 min or 2 max, P_post): status 0 when R is not positive definite, 1 when
+    H P H^T + R is not, 3 when (43) fails (the caller takes the general path), else 2."""
+    n, m = x.shape[0], nu.shape[0]
+    c = np.empty((m, m))
+    if not _cholesky(R, c):
+        return 0, x, P, math.nan, math.nan, math.nan, 0, P
+    ok, xo, Y, nis = kalman(x, P, nu, H, R)
+    if not ok:
+        return 1, x, P, math.nan, math.nan, math.nan, 0, P
+    q = 0.0
+    if weight == WEIGHT_R_INV:                 # |C^-1 nu|^2, R = C C^T
+        y = np.empty((m, 1))
+        for i in range(m):
+            y[i, 0] = nu[i]
+        _forward(c, y)
+        for i in range(m):
+            q += y[i, 0] * y[i, 0]
+    elif weight == WEIGHT_MATRIX:
+        for i in range(m):
+            for j in range(m):
+                q += nu[i] * W[i, j] * nu[j]
+    elif weight == WEIGHT_INNOVATION:
+        q = q_cap if q_cap < nis else nis
+    else:
+        for i in range(m):
+            q += nu[i] * nu[i]
+    phi = zeta / (n * q) if q > 0.0 else math.inf
+    if math.isinf(phi):
+        xi = math.inf
+    else:
+        lam = lambda_max(Y, lw)
+        xi = (1.0 + phi) * math.sqrt(0.0 if lam < 0.0 else lam)
+    bound = 0
+    if xi < xi_min:
+        xi, bound = xi_min, 1
+    elif xi > xi_max:
+        xi, bound = xi_max, 2
+    ok, P_post = hinf_posterior(Y, xi, lw)
+    return (2 if ok else 3), xo, Y, nis, phi, xi, bound, P_post
