@@ -152,6 +152,32 @@ def test_the_compiled_mean_residual_is_the_mean_of_the_numpy_residuals(model, at
         np.testing.assert_allclose(z, want, rtol=1e-12, atol=1e-12)
 
 
+def test_the_compiled_master_reference_is_the_numpy_one():
+    """model/residuals.master_reference against dcm_from_quat, dcm_rfu_from_flu of C_m C_mount
+    and align/reference.slave_point, with and without a lever arm; a quaternion without
+    direction raises as dcm_from_quat does."""
+    from transfer_alignment.align.reference import mounting_dcm_flu, slave_point
+    from transfer_alignment.model.residuals import master_reference
+    from transfer_alignment.nav import attitude as att
+
+    rng = np.random.default_rng(6)
+    for trial in range(20):
+        q = Rotation.random(random_state=rng).as_quat() * rng.uniform(0.5, 2.0)
+        m = MasterNavSample(0.0, q, rng.normal(0.0, 50.0, 3), rng.uniform(-1.3, 1.3), LON,
+                            rng.uniform(0.0, 9e3))
+        C_mount = mounting_dcm_flu(rng.normal(0.0, 2.0, 3))
+        r = rng.normal(0.0, 3.0, 3) if trial % 2 else np.zeros(3)
+        w = rng.normal(0.0, 0.3, 3)
+        C_m = att.dcm_from_quat(q)
+        want = (C_m, att.dcm_rfu_from_flu(C_m @ C_mount), *slave_point(m, C_m, w, r))
+        got = master_reference(m, w, C_mount, r)
+        for a, b in zip(got, want):
+            np.testing.assert_allclose(a, b, rtol=1e-14, atol=1e-14)
+        assert (got[3], got[4], got[5]) == (m.lat, m.lon, m.h) or r.any()
+    with pytest.raises(ValueError, match="no direction"):
+        master_reference(m._replace(q_flu_enu=np.zeros(4)), w, C_mount, r)
+
+
 def test_a_residual_the_kernel_cannot_form_goes_to_numpy():
     """A dcm residual beyond 172 deg (scipy's log map in numpy) and a quaternion without
     direction: the numpy residuals (which raise for the latter)."""

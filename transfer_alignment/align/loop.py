@@ -26,6 +26,7 @@ import numpy as np
 
 from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
+from transfer_alignment.model import residuals
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.sampling import IntervalMeans
@@ -350,9 +351,7 @@ class ErrorStateLoop:
     def _reference(self, m: MasterAt, gyro_m_flu: np.ndarray):
         """(C_m FLU -> ENU, reference C RFU -> ENU through the mounting, slave point's v ENU,
         lat, lon, h over the lever arm) of the master ``m`` with its rate ``gyro_m_flu``."""
-        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
-        return (C_m_flu, att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu),
-                *slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m))
+        return residuals.master_reference(m, gyro_m_flu, self._C_mount_flu, self._lever_arm_m)
 
     def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
         """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
@@ -421,23 +420,25 @@ class ErrorStateLoop:
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
         x, L = self.x_si(), self.layout
-        sins = self.sins
-        phi = x[L.attitude]
+        xs, sins = x.tolist(), self.sins
+        phi = xs[L.attitude]
         sins.correct_attitude(phi)
         self._R_applied = att.dcm_from_rotvec(phi) @ self._R_applied
-        sins.set_velocity(sins.v_enu - L.vec3(x, "velocity"))
+        v = sins.v_enu
+        v[:L.velocity.stop - L.velocity.start] -= x[L.velocity]
+        sins.set_velocity(v)
         if L.position is not None:
-            sins.set_position(sins.lat - x[L.position.start], sins.lon - x[L.position.start + 1],
-                              sins.h)
-        accel, gyro = L.vec3(x, "accel_bias"), x[L.gyro_drift]
-        for i in range(3):
-            self._accel_comp_rfu[i] += float(accel[i])
-            self._gyro_comp_rfu[i] += float(gyro[i])
+            sins.set_position(sins.lat - xs[L.position.start],
+                              sins.lon - xs[L.position.start + 1], sins.h)
+        for comp, block in ((self._accel_comp_rfu, L.accel_bias),
+                            (self._gyro_comp_rfu, L.gyro_drift)):
+            for i, value in enumerate(xs[block]):
+                comp[i] += value
         if L.mounting is not None:
             self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
                 att.rfu_to_flu(x[L.mounting]))
         if L.delay is not None:
-            self.delay_s += float(x[L.delay.start])
+            self.delay_s += xs[L.delay.start]
         if L.lever_arm is not None:
             self._lever_arm_m = self._lever_arm_m + att.rfu_to_flu(x[L.lever_arm])
         self.filter.x = np.where(self._fed_back, 0.0, self.filter.x)
@@ -560,14 +561,14 @@ class ErrorStateLoop:
         L = self.layout
         x = self.x_si() if not self.free_inertial else np.zeros(L.n)
         phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
-        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[L.gyro_drift]
-        accel_rfu = np.asarray(self._accel_comp_rfu) + L.vec3(x, "accel_bias")
-        out = dict(
-            phi_enu=phi, gyro_bias_flu=att.rfu_to_flu(gyro_rfu),
-            accel_bias_flu=att.rfu_to_flu(accel_rfu), phi_std=sd[L.attitude],
-            gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
-            accel_bias_std_flu=np.abs(att.rfu_to_flu(L.vec3(sd, "accel_bias"))),
-            extra=self._extra(x, sd))
+        b = np.array([self._gyro_comp_rfu, self._accel_comp_rfu, sd[L.gyro_drift],
+                      L.vec3(sd, "accel_bias")])
+        b[0] += x[L.gyro_drift]
+        b[1] += L.vec3(x, "accel_bias")
+        b = att.rfu_to_flu(b)                  # gyro, accel biases and their stds, FLU
+        out = dict(phi_enu=phi, gyro_bias_flu=b[0], accel_bias_flu=b[1],
+                   phi_std=sd[L.attitude], gyro_bias_std_flu=np.abs(b[2]),
+                   accel_bias_std_flu=np.abs(b[3]), extra=self._extra(x, sd))
         if self.free_inertial:
             self._frozen_estimates = (sd.copy(), out)
         return out
@@ -576,23 +577,24 @@ class ErrorStateLoop:
         """The extra states' estimates (SI, FLU) with their stds (align/aligner.py)."""
         L = self.layout
         out = {}
-
-        def flu(block):
-            return att.rfu_to_flu(x[block]), np.abs(att.rfu_to_flu(sd[block]))
-
+        blocks = [s for s in (L.mounting, L.flexure_angle, L.flexure_rate, L.lever_arm)
+                  if s is not None]
+        if blocks:             # every 3-vector block and its std in FLU in one product
+            b = att.rfu_to_flu(np.array([x[s] for s in blocks] + [sd[s] for s in blocks]))
+            flu = {s.start: (b[i], np.abs(b[len(blocks) + i])) for i, s in enumerate(blocks)}
         if L.mounting is not None:
-            mu, mu_sd = flu(L.mounting)
+            mu, mu_sd = flu[L.mounting.start]
             C = self._C_mount_flu @ att.dcm_from_rotvec(mu)
             out["mounting_rad_flu"] = (att.rotvec_from_dcm(self._C_mount_configured_flu.T @ C),
                                        mu_sd)
         if L.flexure_angle is not None:
-            out["flexure_rad_flu"] = flu(L.flexure_angle)
-            out["flexure_rate_rad_s_flu"] = flu(L.flexure_rate)
+            out["flexure_rad_flu"] = flu[L.flexure_angle.start]
+            out["flexure_rate_rad_s_flu"] = flu[L.flexure_rate.start]
         if L.delay is not None:
             i = L.delay.start
             out["master_latency_s"] = (self.params["master_latency_s"] + self.delay_s
                                        + float(x[i]), float(sd[i]))
         if L.lever_arm is not None:
-            dr, dr_sd = flu(L.lever_arm)
+            dr, dr_sd = flu[L.lever_arm.start]
             out["lever_arm_m"] = (self._lever_arm_m + dr, dr_sd)
         return out

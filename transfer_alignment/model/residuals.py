@@ -15,8 +15,10 @@ the lever arm ``r`` (master FLU, m):
   wrapped to (-pi, pi]; "dcm": the rotation vector of C_ref C_s^T).
 
 :func:`mean_residual` returns their mean; it agrees with the numpy functions named above to
-rounding (test/test_master_averaging.py compares them).  Compiled at import for a fixed
-signature and cached on disk (``cache=True``) like :mod:`.kernels`.
+rounding (test/test_master_averaging.py compares them).  :func:`master_reference` gives the
+reference attitude and the slave point of one master sample (the epoch's update) in one call.  Compiled at import for a fixed
+signature and cached on disk (``cache=True``) like :mod:`.kernels` (``earth.radii`` compiled in:
+after editing nav/earth.py, delete the cache files of ``model/__pycache__``).
 """
 from __future__ import annotations
 
@@ -26,8 +28,11 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.nav import attitude, earth
+
 _M = nt.float64[:, ::1]
 _V = nt.float64[::1]
+_F8 = nt.float64
 _jit = numba.njit(cache=True)
 _TWO_PI = 2.0 * math.pi
 
@@ -118,3 +123,50 @@ def mean_residual(q_s, v_s, q_m, v_m, w_m, C_mount, r, nv, euler, z):
     for i in range(nv + 3):
         z[i] /= n
     return -1
+
+
+_radii = _jit(earth.radii)
+
+
+@numba.njit(nt.Tuple((nt.boolean, _M, _M, _V, _F8, _F8, _F8))(_M, _V, _F8, _F8, _F8, _V, _M,
+                                                               _V), cache=True)
+def reference(q_m, v_m, lat, lon, h, w_m, C_mount, r):
+    """The master sample's reference of the slave (``align/loop.py ErrorStateLoop._reference``):
+    (ok, C_m FLU -> ENU, C_ref = C_m C_mount relabelled RFU, and the slave point of
+    ``align/reference.py slave_point``: velocity ENU m/s, latitude, longitude rad, height m)
+    for the master attitude ``q_m`` (1 x 4 xyzw), velocity ``v_m``, position, body rate
+    ``w_m`` (FLU rad/s), mounting and lever arm ``r`` (master FLU, m); ok False when ``q_m``
+    has no direction (the rest placeholders)."""
+    Cm, Cr, v = np.empty((3, 3)), np.empty((3, 3)), v_m.copy()
+    if not _dcm(q_m, 0, Cm):
+        return False, Cm, Cr, v, lat, lon, h
+    for i in range(3):
+        a0 = Cm[i, 0] * C_mount[0, 0] + Cm[i, 1] * C_mount[1, 0] + Cm[i, 2] * C_mount[2, 0]
+        a1 = Cm[i, 0] * C_mount[0, 1] + Cm[i, 1] * C_mount[1, 1] + Cm[i, 2] * C_mount[2, 1]
+        a2 = Cm[i, 0] * C_mount[0, 2] + Cm[i, 1] * C_mount[1, 2] + Cm[i, 2] * C_mount[2, 2]
+        Cr[i, 0], Cr[i, 1], Cr[i, 2] = -a1, a0, a2
+    if r[0] == 0.0 and r[1] == 0.0 and r[2] == 0.0:
+        return True, Cm, Cr, v, lat, lon, h
+    wx, wy, wz = w_m[0], w_m[1], w_m[2]
+    c0, c1, c2 = wy * r[2] - wz * r[1], wz * r[0] - wx * r[2], wx * r[1] - wy * r[0]
+    d = np.empty(3)
+    for i in range(3):
+        v[i] += Cm[i, 0] * c0 + Cm[i, 1] * c1 + Cm[i, 2] * c2
+        d[i] = Cm[i, 0] * r[0] + Cm[i, 1] * r[1] + Cm[i, 2] * r[2]
+    r_m, r_n = _radii(lat)
+    return (True, Cm, Cr, v, lat + d[1] / (r_m + h), lon + d[0] / ((r_n + h) * math.cos(lat)),
+            h + d[2])
+
+
+def master_reference(m, gyro_m_flu, C_mount_flu, lever_arm_m):
+    """(C_m FLU -> ENU, reference C RFU -> ENU through the mounting ``C_mount_flu``, the slave
+    point's v ENU, lat, lon, h over the lever arm ``lever_arm_m``, master FLU m) of the master
+    sample ``m`` (``align/sync.py MasterAt``) with its rate ``gyro_m_flu`` (FLU rad/s):
+    :func:`reference`; ValueError for a quaternion without direction."""
+    c = np.ascontiguousarray
+    ok, *ref = reference(c(m.q_flu_enu, dtype=float).reshape(1, 4), c(m.v_enu, dtype=float),
+                         float(m.lat), float(m.lon), float(m.h), c(gyro_m_flu, dtype=float),
+                         c(C_mount_flu, dtype=float), c(lever_arm_m, dtype=float))
+    if not ok:
+        attitude.dcm_from_quat(m.q_flu_enu)          # raises, naming the quaternion
+    return ref
