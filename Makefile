@@ -12,7 +12,8 @@ export MPLBACKEND := Agg
 
 .PHONY: run test bench experiment venv clean
 
-# The import of nav/strapdown, filters/kernels, model/kernels and model/residuals compiles their
+# The import of nav/strapdown, filters/kernels, model/kernels, model/residuals and model/estimates
+# compiles their
 # numba kernels into their on-disk cache.
 venv: $(STAMP)
 
@@ -21,7 +22,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e . 2>&1 | grep -vE 'WARNING: Location|BuildBackendWarning|warnings.warn|^\s*$$|\*\*\*|!!|Please be careful|name as your package|with strategy' || true
-	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment.nav.strapdown, transfer_alignment.filters.kernels, transfer_alignment.model.kernels, transfer_alignment.model.residuals" && touch $(STAMP)
+	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment.nav.strapdown, transfer_alignment.filters.kernels, transfer_alignment.model.kernels, transfer_alignment.model.residuals, transfer_alignment.model.estimates" && touch $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/transfer-alignment demo

@@ -313,6 +313,34 @@ def test_compiled_scaled_measurement_matrix_is_the_numpy_one(model, attitude):
         aug.scaled_measurement_matrix(lay, S, C_ref, "quaternion")
 
 
+@pytest.mark.parametrize("model", aug.MODELS)
+def test_compiled_estimate_fields_are_the_numpy_ones(model):
+    """model/estimates.estimate_fields (one compiled call) against estimate_fields_numpy for
+    every model with delay and lever arm, random states and fed-back totals: equal to
+    rounding, the same keys; a total misalignment near 180 deg takes the numpy path."""
+    from transfer_alignment.align.reference import mounting_dcm_flu
+    from transfer_alignment.model.estimates import estimate_fields, estimate_fields_numpy
+
+    rng = np.random.default_rng(len(model))
+    for delay, lever in ((False, False), (True, True), (True, False), (False, True)):
+        lay = aug.layout(model, delay, lever)
+        x, sd = rng.normal(0.0, 1e-2, lay.n), rng.normal(0.0, 1e-2, lay.n)
+        args = (lay, x, sd, att.dcm_from_rotvec(rng.normal(0.0, 0.3, 3)),
+                rng.normal(0.0, 1e-3, 3).tolist(), rng.normal(0.0, 1e-3, 3).tolist(),
+                mounting_dcm_flu(rng.normal(0.0, 2.0, 3)),
+                mounting_dcm_flu(rng.normal(0.0, 2.0, 3)), rng.normal(0.0, 3.0, 3), 0.02)
+        got, want = estimate_fields(*args), estimate_fields_numpy(*args)
+        assert got.keys() == want.keys() and got["extra"].keys() == want["extra"].keys()
+        for key in set(got) - {"extra"}:
+            np.testing.assert_allclose(got[key], want[key], rtol=1e-12, atol=1e-15)
+        for key, (value, std) in want["extra"].items():
+            np.testing.assert_allclose(got["extra"][key][0], value, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(got["extra"][key][1], std, rtol=1e-12, atol=1e-15)
+    near_pi = (lay, np.zeros(lay.n), sd, att.dcm_from_rotvec([0.0, 0.0, 3.1]), *args[4:])
+    np.testing.assert_allclose(estimate_fields(*near_pi)["phi_enu"], [0.0, 0.0, 3.1],
+                               rtol=1e-12)
+
+
 def test_paper_model_discretisation_is_unchanged():
     Phi, Qd, Phi12, Qd12 = _augmented_step(aug.layout(), 0.1, np.zeros(3), np.ones(3), 0.0)
     np.testing.assert_array_equal(Phi, Phi12)

@@ -27,6 +27,7 @@ import numpy as np
 from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
 from transfer_alignment.model import residuals
+from transfer_alignment.model.estimates import estimate_fields
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.sampling import IntervalMeans
@@ -554,47 +555,17 @@ class ErrorStateLoop:
     def estimates(self, sd: np.ndarray) -> dict:
         """The estimate fields of :class:`AlignmentOutput`: total misalignment and biases (fed
         back plus the states, zero while free-inertial, when only ``sd`` can change them: then
-        computed once per ``sd``), their stds from ``sd`` (:meth:`std_si`), ``extra``."""
+        computed once per ``sd``), their stds from ``sd`` (:meth:`std_si`), ``extra``
+        (model/estimates.py)."""
         cached = self._frozen_estimates if self.free_inertial else None
         if cached is not None and np.array_equal(cached[0], sd):
             return cached[1]
         L = self.layout
-        x = self.x_si() if not self.free_inertial else np.zeros(L.n)
-        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
-        b = np.array([self._gyro_comp_rfu, self._accel_comp_rfu, sd[L.gyro_drift],
-                      L.vec3(sd, "accel_bias")])
-        b[0] += x[L.gyro_drift]
-        b[1] += L.vec3(x, "accel_bias")
-        b = att.rfu_to_flu(b)                  # gyro, accel biases and their stds, FLU
-        out = dict(phi_enu=phi, gyro_bias_flu=b[0], accel_bias_flu=b[1],
-                   phi_std=sd[L.attitude], gyro_bias_std_flu=np.abs(b[2]),
-                   accel_bias_std_flu=np.abs(b[3]), extra=self._extra(x, sd))
+        out = estimate_fields(L, self.x_si() if not self.free_inertial else np.zeros(L.n), sd,
+                              self._R_applied, self._gyro_comp_rfu, self._accel_comp_rfu,
+                              self._C_mount_flu, self._C_mount_configured_flu,
+                              self._lever_arm_m,
+                              self.params["master_latency_s"] + self.delay_s)
         if self.free_inertial:
             self._frozen_estimates = (sd.copy(), out)
-        return out
-
-    def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
-        """The extra states' estimates (SI, FLU) with their stds (align/aligner.py)."""
-        L = self.layout
-        out = {}
-        blocks = [s for s in (L.mounting, L.flexure_angle, L.flexure_rate, L.lever_arm)
-                  if s is not None]
-        if blocks:             # every 3-vector block and its std in FLU in one product
-            b = att.rfu_to_flu(np.array([x[s] for s in blocks] + [sd[s] for s in blocks]))
-            flu = {s.start: (b[i], np.abs(b[len(blocks) + i])) for i, s in enumerate(blocks)}
-        if L.mounting is not None:
-            mu, mu_sd = flu[L.mounting.start]
-            C = self._C_mount_flu @ att.dcm_from_rotvec(mu)
-            out["mounting_rad_flu"] = (att.rotvec_from_dcm(self._C_mount_configured_flu.T @ C),
-                                       mu_sd)
-        if L.flexure_angle is not None:
-            out["flexure_rad_flu"] = flu[L.flexure_angle.start]
-            out["flexure_rate_rad_s_flu"] = flu[L.flexure_rate.start]
-        if L.delay is not None:
-            i = L.delay.start
-            out["master_latency_s"] = (self.params["master_latency_s"] + self.delay_s
-                                       + float(x[i]), float(sd[i]))
-        if L.lever_arm is not None:
-            dr, dr_sd = flu[L.lever_arm.start]
-            out["lever_arm_m"] = (self._lever_arm_m + dr, dr_sd)
         return out
