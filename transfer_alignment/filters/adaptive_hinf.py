@@ -161,8 +161,8 @@ class AdaptiveHInfFilter(Filter):
             weight, W = ((kernels.WEIGHT_MATRIX, W) if isinstance(W, np.ndarray)
                          else (_WEIGHT_CODES[W], _NO_MATRIX))
             status, xo, Y, nis, phi, xi, bound, P_post = kernels.adaptive_step(
-                contiguous(x), contiguous(P), contiguous(nu), H, R, ones_if_none(l_w, len(x)), weight, W,
-                self.zeta, self._noise.gate ** 2 * len(nu), self.xi_min, self.xi_max)
+                contiguous(x), contiguous(P), contiguous(nu), H, R, ones_if_none(l_w, len(x)),
+                weight, W, self.zeta, self._noise.gate ** 2 * len(nu), self.xi_min, self.xi_max)
             if status < 2:
                 raise np.linalg.LinAlgError("H P H^T + R is not positive definite (check R)"
                                             if status else "R is not positive definite")

@@ -17,9 +17,9 @@ lever arm, master FLU m):
   plus the states), each with its std.
 
 :func:`estimate_fields_numpy` is the same in numpy (nav/attitude.py): the oracle of
-test_model_options.py and the fallback where a rotation is too close to 180 deg for the compiled log map
-(``attitude.rotvec_from_dcm`` goes to scipy there).  Compiled at import for a fixed signature
-and cached on disk like :mod:`.kernels`.
+test_model_options.py and the fallback where a rotation is too close to 180 deg for the
+compiled log map (``attitude.rotvec_from_dcm`` goes to scipy there).  Compiled at import for
+a fixed signature and cached on disk like :mod:`.kernels`.
 """
 from __future__ import annotations
 

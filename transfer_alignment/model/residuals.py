@@ -16,9 +16,10 @@ the lever arm ``r`` (master FLU, m):
 
 :func:`mean_residual` returns their mean; it agrees with the numpy functions named above to
 rounding (test/test_master_averaging.py compares them).  :func:`master_reference` gives the
-reference attitude and the slave point of one master sample (the epoch's update) in one call.  Compiled at import for a fixed
-signature and cached on disk (``cache=True``) like :mod:`.kernels` (``earth.radii`` compiled in:
-after editing nav/earth.py, delete the cache files of ``model/__pycache__``).
+reference attitude and the slave point of one master sample (the epoch's update) in one call.
+Compiled at import for fixed signatures and cached on disk (``cache=True``) like
+:mod:`.kernels` (``earth.radii`` compiled in: after editing nav/earth.py, delete the cache
+files of ``model/__pycache__``).
 """
 from __future__ import annotations
 
