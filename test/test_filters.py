@@ -588,14 +588,16 @@ def test_innovation_statistics_are_the_innovation_covariance_and_its_quadratic_f
     rng = np.random.default_rng(4)
     for n, m in ((12, 5), (21, 6), (25, 6)):
         P, R, H = random_spd(rng, n), random_spd(rng, m, 0.1), rng.normal(size=(m, n))
-        d = SimpleNamespace(innovation=rng.normal(size=m), P_used=P)
-        S, nis = innovation_statistics(d, H, R)
+        d = SimpleNamespace(innovation=rng.normal(size=m), P_used=P,
+                            normalised_innovation_sq=-1.0)
+        S, nis = innovation_statistics(d, H, R, True)
         S_ref = H @ P @ H.T + R
         assert _close(S, S_ref, 1e-12) and np.array_equal(S - R, (S - R).T)
         assert nis == pytest.approx(d.innovation @ np.linalg.solve(S_ref, d.innovation),
                                     rel=1e-10)
+        assert innovation_statistics(d, H, R, False)[1] == -1.0     # the filter's own
     R = -2.0 * np.diag(np.diag(H @ P @ H.T))       # S indefinite: the solve's answer
-    S, nis = innovation_statistics(d, H, R)
+    S, nis = innovation_statistics(d, H, R, True)
     assert nis == pytest.approx(float(d.innovation @ np.linalg.solve(S, d.innovation)),
                                 rel=1e-12)
 

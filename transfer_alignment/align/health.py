@@ -77,13 +77,16 @@ class Consistency:
         return None
 
 
-def innovation_statistics(diag, H: np.ndarray, R: np.ndarray) -> tuple[np.ndarray, float]:
-    """(S, Delta^T S^-1 Delta) of an update's ``diag`` with S = H P_used H^T + R for the
-    nominal ``R`` (the filter's own NIS when it did not adapt R; H and R in the filter's
-    units), in one compiled call (:func:`.kernels.innovation_cov`; numpy's solve where S is
-    not positive definite)."""
+def innovation_statistics(diag, H: np.ndarray, R: np.ndarray,
+                          adapted: bool) -> tuple[np.ndarray, float]:
+    """(S, NIS) of an update's ``diag`` with S = H P_used H^T + R for the nominal ``R`` (H and
+    R in the filter's units), in one compiled call (:func:`.kernels.innovation_cov`): the
+    NIS Delta^T S^-1 Delta against that S when the filter ``adapted`` R (numpy's solve where
+    S is not positive definite), the filter's own otherwise."""
     d = contiguous(diag.innovation)
     S, nis = kernels.innovation_cov(contiguous(H), contiguous(diag.P_used), contiguous(R), d)
+    if not adapted:
+        return S, diag.normalised_innovation_sq
     if nis != nis:
         nis = float(d @ np.linalg.solve(S, d))
     return S, nis

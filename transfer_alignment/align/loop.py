@@ -394,9 +394,8 @@ class ErrorStateLoop:
             sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
         else:
             sins.set_vertical(h_ref, float(v_ref[2]))
-        S, nis = innovation_statistics(diag, Hs, R)
-        if getattr(self.filter, "noise_adaptation", "none") == "none":
-            nis = diag.normalised_innovation_sq
+        S, nis = innovation_statistics(diag, Hs, R, getattr(self.filter, "noise_adaptation",
+                                                            "none") != "none")
         self.last_nis = nis
         failure = self._health() or self._consistency.check(t, diag, p, nis)
         if failure:
