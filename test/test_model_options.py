@@ -263,6 +263,84 @@ def test_flexure_discretisation_is_the_exact_second_order_markov_process(T):
     assert Phi[d, d] == 1.0 and Qd[d, d] == pytest.approx(4e-8 * T, rel=1e-12)
 
 
+@pytest.mark.parametrize("model", aug.MODELS)
+@pytest.mark.parametrize("delay, lever", [(False, False), (True, False), (False, True),
+                                          (True, True)])
+def test_compiled_scaled_discretisation_is_the_numpy_chain(model, delay, lever):
+    """aug.ScaledDiscretisation (one compiled call) against core_system_matrix, system_matrix,
+    core_noise_input, noise and discretise scaled to filter units, at random states over two
+    steps (its arrays reused), the flexure noise changed between them: equal to rounding."""
+    rng = np.random.default_rng(len(model) + 2 * delay + 4 * lever)
+    lay = aug.layout(model, delay, lever)
+    S = np.exp(rng.uniform(-5.0, 15.0, lay.n))
+    step = aug.ScaledDiscretisation(lay, S)
+    sigma, beta = np.radians([0.1, 0.05, 0.02]), np.array([1.0, 2.5, 8.0])
+    for k, T in enumerate((0.1, 0.37)):
+        C = att.dcm_from_euler(*rng.uniform(-1.5, 1.5, 3))
+        v, f = rng.normal(0.0, 50.0, 3), np.array([0.3, -1.0, 9.8]) + rng.normal(0.0, 1.0, 3)
+        lat, h = rng.uniform(-1.2, 1.2), rng.uniform(0.0, 9000.0)
+        Qc12 = np.diag(rng.uniform(1e-9, 1e-7, 6))
+        Qc12[0, 1] = Qc12[1, 0] = 1e-10                # a slave covariance from its messages
+        if k:
+            sigma, beta = 2.0 * sigma, beta + 0.5
+        F = aug.system_matrix(lay, aug.core_system_matrix(lay, lat, h, v, f, C), beta)
+        G, Qc = aug.noise(lay, aug.core_noise_input(lay, C), Qc12, sigma, beta, 3e-4)
+        Phi, Qd = aug.discretise(lay, F, G, Qc, T)
+        Phi_s, Qd_s = step(lat, h, v, f, C, Qc12, sigma, beta, 3e-4, T)
+        np.testing.assert_allclose(Phi_s, Phi * S[:, None] / S[None, :], rtol=1e-13, atol=0)
+        np.testing.assert_allclose(Qd_s, Qd * S[:, None] * S[None, :], rtol=1e-13, atol=0)
+        assert np.array_equal(Phi_s != 0.0, Phi != 0.0)
+
+
+@pytest.mark.parametrize("model", aug.MODELS)
+@pytest.mark.parametrize("attitude", em.ATTITUDE_MODES)
+def test_compiled_scaled_measurement_matrix_is_the_numpy_one(model, attitude):
+    """aug.scaled_measurement_matrix (one compiled call) against core_measurement_matrix and
+    measurement_matrix, and divided by the scale, with delay and lever arm: equal to rounding;
+    an unknown attitude mode is refused."""
+    rng = np.random.default_rng(len(model))
+    for delay, lever in ((False, False), (True, True), (True, False), (False, True)):
+        lay = aug.layout(model, delay, lever)
+        S = np.exp(rng.uniform(-5.0, 15.0, lay.n))
+        C_ref, C_m = (att.dcm_from_euler(*rng.uniform(-1.2, 1.2, 3)) for _ in range(2))
+        w, v_dot, omega = (rng.normal(0.0, 0.5, 3) for _ in range(3))
+        H = aug.measurement_matrix(lay, aug.core_measurement_matrix(lay, C_ref, attitude),
+                                   C_ref, C_m, w, v_dot, omega)
+        Hk, Hs = aug.scaled_measurement_matrix(lay, S, C_ref, attitude, C_m, w, v_dot, omega)
+        np.testing.assert_allclose(Hk, H, rtol=1e-13, atol=1e-15)
+        np.testing.assert_allclose(Hs, H / S, rtol=1e-13, atol=1e-15 / S.min())
+    with pytest.raises(ValueError, match="attitude"):
+        aug.scaled_measurement_matrix(lay, S, C_ref, "quaternion")
+
+
+@pytest.mark.parametrize("model", aug.MODELS)
+def test_compiled_estimate_fields_are_the_numpy_ones(model):
+    """model/estimates.estimate_fields (one compiled call) against estimate_fields_numpy for
+    every model with delay and lever arm, random states and fed-back totals: equal to
+    rounding, the same keys; a total misalignment near 180 deg takes the numpy path."""
+    from transfer_alignment.align.reference import mounting_dcm_flu
+    from transfer_alignment.model.estimates import estimate_fields, estimate_fields_numpy
+
+    rng = np.random.default_rng(len(model))
+    for delay, lever in ((False, False), (True, True), (True, False), (False, True)):
+        lay = aug.layout(model, delay, lever)
+        x, sd = rng.normal(0.0, 1e-2, lay.n), rng.normal(0.0, 1e-2, lay.n)
+        args = (lay, x, sd, att.dcm_from_rotvec(rng.normal(0.0, 0.3, 3)),
+                rng.normal(0.0, 1e-3, 3).tolist(), rng.normal(0.0, 1e-3, 3).tolist(),
+                mounting_dcm_flu(rng.normal(0.0, 2.0, 3)),
+                mounting_dcm_flu(rng.normal(0.0, 2.0, 3)), rng.normal(0.0, 3.0, 3), 0.02)
+        got, want = estimate_fields(*args), estimate_fields_numpy(*args)
+        assert got.keys() == want.keys() and got["extra"].keys() == want["extra"].keys()
+        for key in set(got) - {"extra"}:
+            np.testing.assert_allclose(got[key], want[key], rtol=1e-12, atol=1e-15)
+        for key, (value, std) in want["extra"].items():
+            np.testing.assert_allclose(got["extra"][key][0], value, rtol=1e-12, atol=1e-15)
+            np.testing.assert_allclose(got["extra"][key][1], std, rtol=1e-12, atol=1e-15)
+    near_pi = (lay, np.zeros(lay.n), sd, att.dcm_from_rotvec([0.0, 0.0, 3.1]), *args[4:])
+    np.testing.assert_allclose(estimate_fields(*near_pi)["phi_enu"], [0.0, 0.0, 3.1],
+                               rtol=1e-12)
+
+
 def test_paper_model_discretisation_is_unchanged():
     Phi, Qd, Phi12, Qd12 = _augmented_step(aug.layout(), 0.1, np.zeros(3), np.ones(3), 0.0)
     np.testing.assert_array_equal(Phi, Phi12)

@@ -26,13 +26,16 @@ import numpy as np
 
 from transfer_alignment.filters import adaptation_kwargs, make_filter
 from transfer_alignment.model import augmented as aug
+from transfer_alignment.model import residuals
+from transfer_alignment.model.estimates import estimate_fields
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.strapdown import Strapdown, nav_rates
 
 from . import params as P
 from .averaging import MasterAverage
-from .health import Consistency, Failure, SlaveGravity, covariance_fault, nominal_nis
+from .health import (Consistency, Failure, SlaveGravity, covariance_fault,
+                     innovation_statistics)
 from .noise import measurement_noise, process_noise
 from .reference import mounting_dcm_flu, slave_point
 from .stepping import SlaveRows
@@ -164,8 +167,8 @@ class ErrorStateLoop:
         self.average = MasterAverage(s.t, self._sins.q, self._sins.v_enu)
         self._gyro_at = None
         self._S = S = aug.scale(L, state_scale(lat, h))
-        #: Phi and Qd from SI to filter units: Phi_ij S_i / S_j, Qd_ij S_i S_j.
-        self._S_phi, self._S_qd = S[:, None] / S[None, :], S[:, None] * S[None, :]
+        #: Phi and Qd in filter units.
+        self._discrete = aug.ScaledDiscretisation(L, S)
         self._fed_back = L.fed_back
         sigma, beta = flexure_rfu(p)
         #: (params, flexure_rfu(params)) of the latest epoch.
@@ -300,19 +303,15 @@ class ErrorStateLoop:
             n = max(self._accel_n, 1)
             accel_rfu = np.asarray(self._accel_sum_rfu) / n
             f_enu = C @ accel_rfu
-            L = self.layout
             p = self.params
             if self._flexure[0] is not p:
                 self._flexure = p, flexure_rfu(p)
             sigma, beta = self._flexure[1]
-            F = aug.system_matrix(L, aug.core_system_matrix(L, sins.lat, sins.h, sins.v_enu,
-                                                            f_enu, C), beta)
             Qc, self.noise_sources["process_noise_source"] = process_noise(
                 p, self._slave_cov[1], self._slave_cov[0], T / n)
-            G, Qc = aug.noise(L, aug.core_noise_input(L, C), Qc, sigma, beta,
-                              p["delay_random_walk_ms_rt_s"] * 1e-3)
-            Phi, Qd = aug.discretise(L, F, G, Qc, T)
-            self.filter.predict(Phi * self._S_phi, Qd * self._S_qd)
+            self.filter.predict(*self._discrete(sins.lat, sins.h, sins.v_enu, f_enu, C, Qc,
+                                                sigma, beta,
+                                                p["delay_random_walk_ms_rt_s"] * 1e-3, T))
             failure = self._health()
             coasted = failure is None and m is None
             rates = None
@@ -347,9 +346,7 @@ class ErrorStateLoop:
     def _reference(self, m: MasterAt, gyro_m_flu: np.ndarray):
         """(C_m FLU -> ENU, reference C RFU -> ENU through the mounting, slave point's v ENU,
         lat, lon, h over the lever arm) of the master ``m`` with its rate ``gyro_m_flu``."""
-        C_m_flu = att.dcm_from_quat(m.q_flu_enu)
-        return (C_m_flu, att.dcm_rfu_from_flu(C_m_flu @ self._C_mount_flu),
-                *slave_point(m, C_m_flu, gyro_m_flu, self._lever_arm_m))
+        return residuals.master_reference(m, gyro_m_flu, self._C_mount_flu, self._lever_arm_m)
 
     def _update(self, t: float, m: MasterAt, gyro_m, accel_rfu: np.ndarray) -> Failure | None:
         """Measurement update at slave stamp ``t`` with the master ``m`` read for it, the
@@ -365,25 +362,24 @@ class ErrorStateLoop:
         L = self.layout
         how = p["attitude_measurement"]
         if p["master_averaging"] and self.average.held:     # z the held samples' mean
-            (z, n_mean), H = self.averaged_residual(), aug.core_measurement_matrix(
-                L, C_ref_rfu, how)
+            z, n_mean = self.averaged_residual()
         else:
-            (z, H), n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
-                                                  how), 1
+            z, n_mean = aug.core_measurement(L, sins.C_b_n, sins.v_enu, C_ref_rfu, v_ref,
+                                             how)[0], 1
+        v_dot = omega = C_m_rfu = w_m_rfu = None
+        if L.delay is not None:
+            v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h, self._last_gyro_rfu,
+                              accel_rfu)[1]
+            omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
+        if L.lever_arm is not None:
+            C_m_rfu, w_m_rfu = att.dcm_rfu_from_flu(C_m_flu), att.flu_to_rfu(gyro_m_flu)
+        H, Hs = aug.scaled_measurement_matrix(L, self._S, C_ref_rfu, how, C_m_rfu, w_m_rfu,
+                                              v_dot, omega)
         R, self.noise_sources["measurement_noise_source"] = measurement_noise(
             p, L, m, H[L.meas_attitude, L.attitude], self._lever_arm_cov(C_m_flu), n_mean)
         self._master_att_var = (np.zeros(3) if m.att_cov_enu is None
                                 else np.diag(np.asarray(m.att_cov_enu, float)).copy())
-        if L.extra:
-            v_dot = omega = None
-            if L.delay is not None:
-                v_dot = nav_rates(sins.C_b_n, sins.v_enu, sins.lat, sins.h,
-                                  self._last_gyro_rfu, accel_rfu)[1]
-                omega = aug.nav_rate_of_body(C_m_flu, gyro_m_flu, m.lat, m.h, m.v_enu)
-            H = aug.measurement_matrix(L, H, C_ref_rfu, att.dcm_rfu_from_flu(C_m_flu),
-                                       att.flu_to_rfu(gyro_m_flu), v_dot, omega)
         try:
-            Hs = H / self._S[None, :]
             diag = self.filter.update(z, Hs, R)
         except (np.linalg.LinAlgError, ValueError) as err:
             return "filter_failures_numerical", f"filter update failed: {err}"
@@ -392,14 +388,15 @@ class ErrorStateLoop:
             sins.set_position(lat_ref, lon_ref, h_ref)   # the full core: aug module docstring
         else:
             sins.set_vertical(h_ref, float(v_ref[2]))
-        self.last_nis = nis = (nominal_nis(diag, Hs, R) if getattr(
-            self.filter, "noise_adaptation", "none") != "none" else diag.normalised_innovation_sq)
+        S, nis = innovation_statistics(diag, Hs, R, getattr(self.filter, "noise_adaptation",
+                                                            "none") != "none")
+        self.last_nis = nis
         failure = self._health() or self._consistency.check(t, diag, p, nis)
         if failure:
             return failure
         self.xi = diag.xi
         self.innovation = np.asarray(diag.innovation, dtype=float)
-        self.innovation_cov = Hs @ diag.P_used @ Hs.T + R
+        self.innovation_cov = S
         if p["correction"] == "feedback":
             self._feed_back()
         return None
@@ -417,23 +414,25 @@ class ErrorStateLoop:
     def _feed_back(self) -> None:
         """Apply all estimates to the strapdown and the IMU compensation, zero the states."""
         x, L = self.x_si(), self.layout
-        sins = self.sins
-        phi = x[L.attitude]
+        xs, sins = x.tolist(), self.sins
+        phi = xs[L.attitude]
         sins.correct_attitude(phi)
         self._R_applied = att.dcm_from_rotvec(phi) @ self._R_applied
-        sins.set_velocity(sins.v_enu - L.vec3(x, "velocity"))
+        v = sins.v_enu
+        v[:L.velocity.stop - L.velocity.start] -= x[L.velocity]
+        sins.set_velocity(v)
         if L.position is not None:
-            sins.set_position(sins.lat - x[L.position.start], sins.lon - x[L.position.start + 1],
-                              sins.h)
-        accel, gyro = L.vec3(x, "accel_bias"), x[L.gyro_drift]
-        for i in range(3):
-            self._accel_comp_rfu[i] += float(accel[i])
-            self._gyro_comp_rfu[i] += float(gyro[i])
+            sins.set_position(sins.lat - xs[L.position.start],
+                              sins.lon - xs[L.position.start + 1], sins.h)
+        for comp, block in ((self._accel_comp_rfu, L.accel_bias),
+                            (self._gyro_comp_rfu, L.gyro_drift)):
+            for i, value in enumerate(xs[block]):
+                comp[i] += value
         if L.mounting is not None:
             self._C_mount_flu = self._C_mount_flu @ att.dcm_from_rotvec(
                 att.rfu_to_flu(x[L.mounting]))
         if L.delay is not None:
-            self.delay_s += float(x[L.delay.start])
+            self.delay_s += xs[L.delay.start]
         if L.lever_arm is not None:
             self._lever_arm_m = self._lever_arm_m + att.rfu_to_flu(x[L.lever_arm])
         self.filter.x = np.where(self._fed_back, 0.0, self.filter.x)
@@ -549,46 +548,17 @@ class ErrorStateLoop:
     def estimates(self, sd: np.ndarray) -> dict:
         """The estimate fields of :class:`AlignmentOutput`: total misalignment and biases (fed
         back plus the states, zero while free-inertial, when only ``sd`` can change them: then
-        computed once per ``sd``), their stds from ``sd`` (:meth:`std_si`), ``extra``."""
+        computed once per ``sd``), their stds from ``sd`` (:meth:`std_si`), ``extra``
+        (model/estimates.py)."""
         cached = self._frozen_estimates if self.free_inertial else None
         if cached is not None and np.array_equal(cached[0], sd):
             return cached[1]
         L = self.layout
-        x = self.x_si() if not self.free_inertial else np.zeros(L.n)
-        phi = att.rotvec_from_dcm(att.dcm_from_rotvec(x[L.attitude]) @ self._R_applied)
-        gyro_rfu = np.asarray(self._gyro_comp_rfu) + x[L.gyro_drift]
-        accel_rfu = np.asarray(self._accel_comp_rfu) + L.vec3(x, "accel_bias")
-        out = dict(
-            phi_enu=phi, gyro_bias_flu=att.rfu_to_flu(gyro_rfu),
-            accel_bias_flu=att.rfu_to_flu(accel_rfu), phi_std=sd[L.attitude],
-            gyro_bias_std_flu=np.abs(att.rfu_to_flu(sd[L.gyro_drift])),
-            accel_bias_std_flu=np.abs(att.rfu_to_flu(L.vec3(sd, "accel_bias"))),
-            extra=self._extra(x, sd))
+        out = estimate_fields(L, self.x_si() if not self.free_inertial else np.zeros(L.n), sd,
+                              self._R_applied, self._gyro_comp_rfu, self._accel_comp_rfu,
+                              self._C_mount_flu, self._C_mount_configured_flu,
+                              self._lever_arm_m,
+                              self.params["master_latency_s"] + self.delay_s)
         if self.free_inertial:
             self._frozen_estimates = (sd.copy(), out)
-        return out
-
-    def _extra(self, x: np.ndarray, sd: np.ndarray) -> dict:
-        """The extra states' estimates (SI, FLU) with their stds (align/aligner.py)."""
-        L = self.layout
-        out = {}
-
-        def flu(block):
-            return att.rfu_to_flu(x[block]), np.abs(att.rfu_to_flu(sd[block]))
-
-        if L.mounting is not None:
-            mu, mu_sd = flu(L.mounting)
-            C = self._C_mount_flu @ att.dcm_from_rotvec(mu)
-            out["mounting_rad_flu"] = (att.rotvec_from_dcm(self._C_mount_configured_flu.T @ C),
-                                       mu_sd)
-        if L.flexure_angle is not None:
-            out["flexure_rad_flu"] = flu(L.flexure_angle)
-            out["flexure_rate_rad_s_flu"] = flu(L.flexure_rate)
-        if L.delay is not None:
-            i = L.delay.start
-            out["master_latency_s"] = (self.params["master_latency_s"] + self.delay_s
-                                       + float(x[i]), float(sd[i]))
-        if L.lever_arm is not None:
-            dr, dr_sd = flu(L.lever_arm)
-            out["lever_arm_m"] = (self._lever_arm_m + dr, dr_sd)
         return out

@@ -312,3 +312,139 @@ def covariance_summary(x, P):
         for j in range(i):
             asym = max(asym, abs(P[i, j] - P[j, i]))
     return finite, dmin, imin, asym, dmax
+
+
+@_jit
+def _fmin(a, b):
+    """numpy's minimum of two floats (nan when either is nan)."""
+    return a + b if a != a or b != b else (a if a < b else b)
+
+
+@_jit
+def _fmax(a, b):
+    """numpy's maximum of two floats (nan when either is nan)."""
+    return a + b if a != a or b != b else (a if a > b else b)
+
+
+@numba.njit(nt.void(_V, _M, _M, nt.intp, _F8, _F8, _F8, nt.boolean, _F8, _V, _V, _V, _V, _M),
+            cache=True)
+def sage_husa(nu, HPHt, R0, k, d, gate, ceiling, colour, rho_max, r, c0, c1, e_prev, R):
+    """Steps 1-5 of ``noise_adaptation.SageHusaR.adapt`` for its ``k``-th update (1: the
+    first) with the fading weight ``d``: the prior innovation ``nu``, ``HPHt`` = H P H^T and
+    the nominal ``R0``; the estimator's state ``r``, ``c0``, ``c1`` (read from the second,
+    third update on) and ``e_prev`` (the gated innovation, read from the second) updated in
+    place, R_hat written into ``R``."""
+    m = nu.shape[0]
+    g2 = gate * gate
+    for i in range(m):
+        d0, hph = R0[i, i], HPHt[i, i]
+        r_prev = d0 if k == 1 else _fmax(r[i], d0)
+        e2 = _fmin(nu[i] * nu[i], g2 * (hph + r_prev))
+        sample = e2 - hph
+        e = math.sqrt(e2) if nu[i] > 0.0 else -math.sqrt(e2) if nu[i] < 0.0 else nu[i] * e2
+        if k == 1:
+            r[i], c0[i] = sample, e2
+        else:
+            r[i] = (1.0 - d) * r[i] + d * sample
+            c0[i] = (1.0 - d) * c0[i] + d * e2
+            lag = e * e_prev[i]
+            c1[i] = lag if k == 2 else (1.0 - d) * c1[i] + d * lag
+        e_prev[i] = e
+        r[i] = _fmin(_fmax(r[i], 0.0), ceiling * d0)
+    for i in range(m):
+        for j in range(m):
+            R[i, j] = R0[i, j]
+    for i in range(m):
+        rho = 0.0
+        if colour and k >= 2 and c0[i] > 0.0:
+            rho = _fmin(_fmax(c1[i] / c0[i], 0.0), rho_max)
+        v = r[i] * (1.0 + rho) / (1.0 - rho)
+        R[i, i] += _fmax(v - R0[i, i], 0.0)
+
+
+@numba.njit(nt.Tuple((_M, _F8))(_M, _M, _M, _V), cache=True)
+def innovation_cov(H, P, R, nu):
+    """(S, nu^T S^-1 nu) with the innovation covariance S = H P H^T + R (H P H^T exactly
+    symmetric: its lower triangle mirrored); the quadratic form nan when S is not positive
+    definite (its lower triangle read)."""
+    m, n = H.shape
+    HP = np.zeros((m, n))
+    for i in range(m):
+        for k in range(n):
+            h = H[i, k]
+            if h != 0.0:
+                for j in range(n):
+                    HP[i, j] += h * P[k, j]
+    S = np.empty((m, m))
+    for i in range(m):
+        for j in range(i + 1):
+            s = 0.0
+            for k in range(n):
+                s += HP[i, k] * H[j, k]
+            S[i, j] = s + R[i, j]
+            S[j, i] = s + R[j, i]
+    c = np.empty((m, m))
+    if not _cholesky(S, c):
+        return S, math.nan
+    y = np.empty((m, 1))
+    for i in range(m):
+        y[i, 0] = nu[i]
+    _forward(c, y)
+    q = 0.0
+    for i in range(m):
+        q += y[i, 0] * y[i, 0]
+    return S, q
+
+
+#: Values of ``weight`` of :func:`adaptive_step` (``AdaptiveHInfFilter.innovation_weight``).
+WEIGHT_R_INV, WEIGHT_MATRIX, WEIGHT_INNOVATION, WEIGHT_IDENTITY = 0, 1, 2, 3
+
+
+@numba.njit(nt.Tuple((nt.intp, _V, _M, _F8, _F8, _F8, nt.intp, _M))(
+    _V, _M, _V, _M, _M, _V, nt.intp, _M, _F8, _F8, _F8, _F8), cache=True)
+def adaptive_step(x, P, nu, H, R, lw, weight, W, zeta, q_cap, xi_min, xi_max):
+    """``AdaptiveHInfFilter.update`` with ``order`` 'adapt_first' where condition (43) holds,
+    in one call: the Kalman step of :func:`kalman` with the innovation ``nu``, Eq. 52's
+    phi = zeta / (n q) (q = nu^T W nu: ``weight`` WEIGHT_R_INV for R^-1, WEIGHT_MATRIX for
+    ``W``, WEIGHT_INNOVATION for the NIS up to ``q_cap``, WEIGHT_IDENTITY for I; inf when
+    q = 0), xi of Eq. 51 with :func:`lambda_max` clipped to [``xi_min``, ``xi_max``] and the
+    posterior of :func:`hinf_posterior` (L = diag(``lw``)).  Returns (status, x+, Y, NIS, phi,
+    xi, bound: 0, 1 min or 2 max, P_post): status 0 when R is not positive definite, 1 when
+    H P H^T + R is not, 3 when (43) fails (the caller takes the general path), else 2."""
+    n, m = x.shape[0], nu.shape[0]
+    c = np.empty((m, m))
+    if not _cholesky(R, c):
+        return 0, x, P, math.nan, math.nan, math.nan, 0, P
+    ok, xo, Y, nis = kalman(x, P, nu, H, R)
+    if not ok:
+        return 1, x, P, math.nan, math.nan, math.nan, 0, P
+    q = 0.0
+    if weight == WEIGHT_R_INV:                 # |C^-1 nu|^2, R = C C^T
+        y = np.empty((m, 1))
+        for i in range(m):
+            y[i, 0] = nu[i]
+        _forward(c, y)
+        for i in range(m):
+            q += y[i, 0] * y[i, 0]
+    elif weight == WEIGHT_MATRIX:
+        for i in range(m):
+            for j in range(m):
+                q += nu[i] * W[i, j] * nu[j]
+    elif weight == WEIGHT_INNOVATION:
+        q = q_cap if q_cap < nis else nis
+    else:
+        for i in range(m):
+            q += nu[i] * nu[i]
+    phi = zeta / (n * q) if q > 0.0 else math.inf
+    if math.isinf(phi):
+        xi = math.inf
+    else:
+        lam = lambda_max(Y, lw)
+        xi = (1.0 + phi) * math.sqrt(0.0 if lam < 0.0 else lam)
+    bound = 0
+    if xi < xi_min:
+        xi, bound = xi_min, 1
+    elif xi > xi_max:
+        xi, bound = xi_max, 2
+    ok, P_post = hinf_posterior(Y, xi, lw)
+    return (2 if ok else 3), xo, Y, nis, phi, xi, bound, P_post
