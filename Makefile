@@ -12,9 +12,7 @@ export MPLBACKEND := Agg
 
 .PHONY: run test bench experiment venv clean
 
-# The import of nav/strapdown, filters/kernels, model/kernels, model/residuals and model/estimates
-# compiles their
-# numba kernels into their on-disk cache.
+# transfer_alignment.compile_kernels compiles the numba kernels into their on-disk cache.
 venv: $(STAMP)
 
 $(STAMP): requirements.txt setup.py setup.cfg package.xml
@@ -22,7 +20,7 @@ $(STAMP): requirements.txt setup.py setup.cfg package.xml
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --upgrade pip 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check -r requirements.txt 2>&1 | grep -v '^WARNING: Location' || true
 	@$(BIN)/python -m pip install --quiet --disable-pip-version-check --no-deps -e . 2>&1 | grep -vE 'WARNING: Location|BuildBackendWarning|warnings.warn|^\s*$$|\*\*\*|!!|Please be careful|name as your package|with strategy' || true
-	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags, transfer_alignment.nav.strapdown, transfer_alignment.filters.kernels, transfer_alignment.model.kernels, transfer_alignment.model.residuals, transfer_alignment.model.estimates" && touch $(STAMP)
+	@$(BIN)/python -c "import rclpy, numpy, scipy, rosbags" && $(BIN)/python -m transfer_alignment.compile_kernels && touch $(STAMP)
 
 run: $(STAMP)
 	$(BIN)/transfer-alignment demo

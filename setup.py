@@ -1,8 +1,11 @@
 """ament_python package and plain Python project in one (see README)."""
 import os
+import subprocess
+import sys
 from glob import glob
 
 from setuptools import find_packages, setup
+from setuptools.command.install import install
 
 PACKAGE = "transfer_alignment"
 
@@ -16,6 +19,22 @@ def tree(folder):
             target = os.path.join("share", PACKAGE, os.path.dirname(path))
             entries.setdefault(target, []).append(path)
     return sorted(entries.items())
+
+
+class InstallCompilingKernels(install):
+    """install, then the numba kernels compiled into the installed package's cache
+    (transfer_alignment/compile_kernels.py), so that the first start after `colcon build`
+    loads them; skipped when staging into --root (a wheel), whose files move afterwards."""
+
+    def run(self):
+        super().run()
+        if self.root is not None:
+            return
+        # Run in the installed tree: ``-m`` puts the working directory first on sys.path.
+        if subprocess.run([sys.executable, "-m", PACKAGE + ".compile_kernels"],
+                          cwd=self.install_lib).returncode:
+            self.warn("the numba kernels were not compiled at the install: the first start "
+                      "compiles them (about 20 s)")
 
 
 setup(
@@ -37,6 +56,7 @@ setup(
     description="Live SINS transfer alignment with an adaptive compensation H-infinity filter.",
     license="Apache-2.0",
     tests_require=["pytest"],
+    cmdclass={"install": InstallCompilingKernels},
     entry_points={
         "console_scripts": [
             "transfer-alignment = transfer_alignment.cli:main",

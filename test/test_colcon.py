@@ -87,3 +87,25 @@ def test_params_file_launch_file_and_manifest_installed(install):
 def test_launch_file_compiles(tmp_path):
     py_compile.compile(str(REPO / "launch" / "transfer_alignment.launch.py"),
                        cfile=str(tmp_path / "launch.pyc"), doraise=True)
+
+
+def test_every_cached_kernel_module_is_compiled_at_the_install():
+    from transfer_alignment.compile_kernels import KERNEL_MODULES
+
+    cached = sorted(
+        ".".join(path.relative_to(REPO).with_suffix("").parts)
+        for path in (REPO / PACKAGE).rglob("*.py")
+        if "import numba" in (text := path.read_text()) and "cache=True" in text)
+    assert sorted(KERNEL_MODULES) == cached
+
+
+def test_the_install_carries_the_compiled_kernels(install):
+    """colcon's install ran compile_kernels: each kernel module's cache index (numba's
+    ``*.nbi``, beside the installed source) is there, so `ros2 run`'s first start loads them."""
+    from transfer_alignment.compile_kernels import KERNEL_MODULES
+
+    site = install / "lib" / f"python{sys.version_info.major}.{sys.version_info.minor}"
+    for name in KERNEL_MODULES:
+        source = site / "site-packages" / Path(*name.split(".")).with_suffix(".py")
+        index = list((source.parent / "__pycache__").glob(f"{source.stem}.*.nbi"))
+        assert index, f"no compiled kernels of {name} under {source.parent}"
