@@ -281,6 +281,37 @@ def test_diagnostics_encoding_round_trips(status, stamp, frame, statuses):
     assert deserialize_message(raw, DiagnosticArray) == arr
 
 
+@SETTINGS
+@given(STATUS, STAMPS, st.lists(st.tuples(TEXT | st.text(max_size=1100), TEXT | st.sampled_from(
+    ["a" * 1023, "b" * 1024, "\u00e9" * 600, "%s", ""])), max_size=8))
+def test_a_status_made_of_texts_encodes_as_its_key_values(status, stamp, kvs):
+    """cdr.DiagnosticStatus.from_texts (values packed by slices; long texts one by one)
+    against the same status with its KeyValue list: the same bytes alone and in an array
+    (after a status ending anywhere modulo 4), and the KeyValues it gives when read."""
+    keys, texts = tuple(k for k, _ in kvs), [v for _, v in kvs]
+    level = status.level
+    made = cdr.DiagnosticStatus.from_texts(level, status.name, status.message,
+                                           status.hardware_id, keys, texts)
+    listed = cdr.DiagnosticStatus(level, status.name, status.message, status.hardware_id,
+                                  [cdr.KeyValue(k, v) for k, v in kvs])
+    reference = DiagnosticStatus(level=level, name=status.name, message=status.message,
+                                 hardware_id=status.hardware_id,
+                                 values=[KeyValue(key=k, value=v) for k, v in kvs])
+    raw = cdr.encode_diagnostic_status(made)
+    assert raw == cdr.encode_diagnostic_status(listed) == cdr.encode_diagnostic_status(reference)
+    assert deserialize_message(raw, DiagnosticStatus) == reference
+    arr = cdr.DiagnosticArray(cdr.Header(cdr.Time(stamp.sec, stamp.nanosec)), [status, made])
+    raw = cdr.encode_diagnostic_array(arr)
+    want = DiagnosticArray(status=[status, reference])
+    want.header.stamp = stamp
+    assert deserialize_message(raw, DiagnosticArray) == want
+    assert [(kv.key, kv.value) for kv in made.values] == kvs
+    assert cdr.encode_diagnostic_status(made) == cdr.encode_diagnostic_status(listed)
+    made.values = made.values[:1]
+    assert deserialize_message(cdr.encode_diagnostic_status(made), DiagnosticStatus).values \
+        == reference.values[:1]
+
+
 def test_other_types_are_left_to_rclpy():
     from rosgraph_msgs.msg import Clock
 

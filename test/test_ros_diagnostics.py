@@ -215,3 +215,25 @@ def test_status_values_read_back_at_six_significant_digits():
     assert D.format_value(np.array([True, False])) == "[true, false]"
     assert (D.format_value(7), D.format_value(True), D.format_value(None)) == ("7", "true", "")
     assert D.format_value(AlignmentState.ALIGNED) == "ALIGNED"
+
+
+def test_formatting_a_status_s_values_together_equals_one_by_one():
+    """format_values (one format per sequence of kinds) against format_value per value: every
+    kind, vectors of every length and dtype, special floats, a string holding the format's
+    separator (the per-value path then), the same kinds again with other values (the cached
+    format) and a vector whose length changes."""
+    rng = np.random.default_rng(3)
+    specials = [0.0, -0.0, math.nan, math.inf, -math.inf, 1e-300, 123456.5, 1e300]
+    kinds = [lambda: float(rng.normal() * 10.0 ** rng.integers(-9, 9)),
+             lambda: float(rng.choice(specials)), lambda: int(rng.integers(-10**12, 10**12)),
+             lambda: "text %s %d %%", lambda: "", lambda: "nul\x00inside", lambda: "\u00e9",
+             lambda: rng.normal(size=int(rng.integers(0, 7))),
+             lambda: rng.normal(size=3).astype(np.float32), lambda: np.array([1, 2]),
+             lambda: np.ones((2, 2)), lambda: True, lambda: None, lambda: np.float64(2.5),
+             lambda: np.int64(4), lambda: AlignmentState.FAILED, lambda: (1.5, 2),
+             lambda: [0.25]]
+    for _ in range(300):
+        picks = rng.integers(0, len(kinds), size=int(rng.integers(0, 12)))
+        for _ in range(2):
+            values = [kinds[i]() for i in picks]
+            assert D.format_values(values) == [D.format_value(v) for v in values]

@@ -206,9 +206,11 @@ class KeyValue:
 
 
 class DiagnosticStatus:
-    """diagnostic_msgs/DiagnosticStatus (``level`` a byte, as rclpy's)."""
+    """diagnostic_msgs/DiagnosticStatus (``level`` a byte, as rclpy's).  Built by
+    :meth:`from_texts` it holds its keys and value texts and makes the KeyValue list of
+    ``values`` only when it is read (the encoder does not need it)."""
 
-    __slots__ = ("level", "name", "message", "hardware_id", "values")
+    __slots__ = ("level", "name", "message", "hardware_id", "_values", "_keys", "_texts")
 
     def __init__(self, level: bytes = b"\x00", name: str = "", message: str = "",
                  hardware_id: str = "", values: list | None = None):
@@ -216,7 +218,29 @@ class DiagnosticStatus:
         self.name = name
         self.message = message
         self.hardware_id = hardware_id
-        self.values = [] if values is None else values
+        self._values = [] if values is None else values
+        self._keys = self._texts = None
+
+    @classmethod
+    def from_texts(cls, level: bytes, name: str, message: str, hardware_id: str,
+                   keys: tuple[str, ...], texts: list[str]) -> "DiagnosticStatus":
+        """The status whose ``values`` are KeyValue(key, text) of ``keys`` and ``texts``."""
+        st = cls.__new__(cls)
+        st.level, st.name, st.message, st.hardware_id = level, name, message, hardware_id
+        st._values, st._keys, st._texts = None, keys, texts
+        return st
+
+    @property
+    def values(self) -> list:
+        if self._values is None:
+            self._values = list(map(KeyValue, self._keys, self._texts))
+            self._keys = self._texts = None
+        return self._values
+
+    @values.setter
+    def values(self, values: list) -> None:
+        self._values = values
+        self._keys = self._texts = None
 
 
 class DiagnosticArray:
@@ -532,19 +556,58 @@ def encode_nav_sat_fix(m) -> bytes:
 def _put_status(buf: bytearray, m) -> None:
     level = m.level
     buf += level if isinstance(level, bytes) else bytes((level,))
-    _put_string(buf, m.name)
-    _put_string(buf, m.message)
-    _put_string(buf, m.hardware_id)
-    values = m.values
     _pad(buf, 4)
+    known = _PIECES.get
+    buf += b"".join([known(s) or _string_piece(s) for s in (m.name, m.message, m.hardware_id)])
+    if type(m) is DiagnosticStatus and m._texts is not None:
+        block = _texts_block(m._keys, m._texts)
+        if block is not None:
+            buf += block
+            return
+    values = m.values
     buf += _U32.pack(len(values))
     if not values:
         return
     # key, value, key, ...: each string with its NUL and the padding to the next one's length.
-    known = _PIECES.get
     joined = b"".join([known(s) or _string_piece(s) for kv in values for s in (kv.key, kv.value)])
     n = len(values[-1].value.encode()) + 1
     buf += joined[:len(joined) - (-n % 4)]     # no padding after the last string
+
+
+#: A CDR string's length word (the length with its NUL) and the NUL and padding after it, by
+#: the string's length in bytes (below _STRING_TABLE).
+_STRING_TABLE = 1024
+_LENGTH_WORDS = [_U32.pack(n + 1) for n in range(_STRING_TABLE)]
+_STRING_ENDS = [_NUL_PAD[(n + 1) % 4] for n in range(_STRING_TABLE)]
+#: The string pieces of a status's keys (:func:`_string_piece`), by its keys; cleared when it
+#: reaches _CACHE_MAX entries.
+_KEY_PIECES: dict[tuple[str, ...], list[bytes]] = {}
+
+
+def _texts_block(keys: tuple[str, ...], texts: list[str]) -> bytes | None:
+    """The key/values of a status (count, then key, value, key, ...) from its ``keys`` and
+    value ``texts``, no padding after the last string, assembled by slices rather than per
+    string; None for no values or a text of :data:`_STRING_TABLE` bytes or more (encoded one
+    by one instead).  Expects a 4-aligned start."""
+    n = len(texts)
+    if not n:
+        return None
+    data = list(map(str.encode, texts))
+    lens = list(map(len, data))
+    if max(lens) >= _STRING_TABLE:
+        return None
+    pieces = _KEY_PIECES.get(keys)
+    if pieces is None:
+        if len(_KEY_PIECES) >= _CACHE_MAX:
+            _KEY_PIECES.clear()
+        pieces = _KEY_PIECES[keys] = [_string_piece(k) for k in keys]
+    parts: list = [None] * (4 * n)
+    parts[0::4] = pieces
+    parts[1::4] = map(_LENGTH_WORDS.__getitem__, lens)
+    parts[2::4] = data
+    parts[3::4] = map(_STRING_ENDS.__getitem__, lens)
+    parts[-1] = b"\x00"        # no padding after the last string
+    return _U32.pack(n) + b"".join(parts)
 
 
 def encode_diagnostic_status(m) -> bytes:

@@ -86,15 +86,63 @@ def format_value(value: Any) -> str:
     return "" if value is None else str(value)
 
 
+#: The format of :func:`format_values` by the kinds of the values (float, int, str, or the
+#: length of a float vector); cleared when it reaches _FORMATS_MAX entries.
+_FORMATS: dict[tuple, str] = {}
+_FORMATS_MAX = 256
+_SEPARATOR = "\x00"
+_SCALAR_FORMATS = {float: "%.6g", int: "%d", str: "%s"}
+
+
+def _values_format(kinds: tuple) -> str:
+    fmt = _SEPARATOR.join([_SCALAR_FORMATS[k] if type(k) is type else
+                           "[" + ", ".join(["%.6g"] * k) + "]" for k in kinds])
+    if len(_FORMATS) >= _FORMATS_MAX:
+        _FORMATS.clear()
+    _FORMATS[kinds] = fmt
+    return fmt
+
+
+def format_values(values) -> list[str]:
+    """``[format_value(v) for v in values]`` with one formatting call for the floats, ints,
+    strings and float vectors (a status has about 50 values); the others are formatted by
+    :func:`format_value` first."""
+    args: list = []
+    kinds: list = []
+    put, extend, kind = args.append, args.extend, kinds.append
+    for v in values:
+        k = type(v)
+        if k is float or k is str or k is int:
+            put(v)
+            kind(k)
+        elif k is np.ndarray and v.ndim == 1 and v.dtype.kind == "f":
+            x = v.tolist()
+            extend(x)
+            kind(len(x))
+        else:
+            put(format_value(v))
+            kind(str)
+    key = tuple(kinds)
+    texts = ((_FORMATS.get(key) or _values_format(key)) % tuple(args)).split(_SEPARATOR)
+    if len(texts) != len(kinds):        # a string held the separator
+        return list(map(format_value, values))
+    return texts
+
+
 def status(name: str, hardware_id: str, state: AlignmentState,
            values: Mapping[str, Any] | None = None,
            types: MessageTypes = ROS_TYPES) -> DiagnosticStatus:
     """DiagnosticStatus (``types.DiagnosticStatus``) of a state word: level from
-    :data:`LEVELS`, message = the word."""
+    :data:`LEVELS`, message = the word.  bag/cdr.py's status is made from the keys and texts
+    (``from_texts``), which its encoder packs in one go."""
     values = values or {}
+    texts = format_values(values.values()) if values else []
+    from_texts = getattr(types.DiagnosticStatus, "from_texts", None)
+    if from_texts is not None:
+        return from_texts(LEVELS[state], name, state.value, hardware_id, tuple(values), texts)
     return types.DiagnosticStatus(
         level=LEVELS[state], name=name, message=state.value, hardware_id=hardware_id,
-        values=list(map(types.KeyValue, values.keys(), map(format_value, values.values()))))
+        values=list(map(types.KeyValue, values.keys(), texts)))
 
 
 def output_values(out: AlignmentOutput, filter_name: str) -> dict[str, Any]:
