@@ -141,8 +141,9 @@ def test_reading_mcap_chunks_directly_keeps_rosbags_order(plain, tmp_path):
 
 
 def test_writing_mcap_chunks_directly_gives_rosbags_bytes(plain, tmp_path):
-    """BagWriter's direct mcap writer against rosbags' Writer.write: the same messages (out of
-    time order too, over several chunks, compressed by chunk and not) give the same files
+    """BagWriter's direct mcap writer (a message at a time, and runs of messages of one log
+    time as align-bag writes an epoch) against rosbags' Writer.write: the same messages (out
+    of time order too, over several chunks, compressed by chunk and not) give the same files
     byte for byte, and the same metadata.yaml; other storages are left to rosbags."""
     from rosbags.rosbag2 import CompressionFormat, CompressionMode
 
@@ -153,28 +154,40 @@ def test_writing_mcap_chunks_directly_gives_rosbags_bytes(plain, tmp_path):
     items = [(t, log_ns + k * span, raw) for k in range(3) for t, log_ns, raw in items]
     order = np.random.default_rng(2).permutation(len(items))
     order[:len(order) // 2].sort()
+    # Runs of 1 to 12 messages share the log time of their first.
+    sizes = np.random.default_rng(3).integers(1, 13, size=len(items)).tolist()
+    runs, k = [], 0
+    while k < len(order):
+        run = [items[i] for i in order[k:k + sizes[k]]]
+        runs.append([(t, run[0][1], raw) for t, _, raw in run])
+        k += len(run)
 
-    def write(path, compression, direct):      # one bag name: the mcap file holds it
+    def write(path, compression, how):      # one bag name: the mcap file holds it
         path.parent.mkdir()
         w = Writer(path, version=9, storage_plugin=StoragePlugin.MCAP)
         if compression is not None:
             w.set_compression(compression, CompressionFormat.ZSTD)
         with w:
             conns = {t: w.add_connection(t, types[t], typestore=io.typestore()) for t in types}
-            put = io._mcap_writer(w) if direct else w.write
+            direct = io._mcap_writer(w)
             if compression == CompressionMode.MESSAGE:
-                assert put is None
+                assert direct is None
                 return
-            for i in order:
-                topic, log_ns, raw = items[i]
-                put(conns[topic], log_ns, raw)
+            put, put_many = direct if how != "rosbags" else (w.write, None)
+            for run in runs:
+                if how == "many":
+                    put_many(run[0][1], [(conns[topic], raw) for topic, _, raw in run])
+                else:
+                    for topic, log_ns, raw in run:
+                        put(conns[topic], log_ns, raw)
         return (path / "bag.mcap").read_bytes(), (path / "metadata.yaml").read_text()
 
     for k, compression in enumerate((CompressionMode.STORAGE, None)):
-        direct = write(tmp_path / f"direct{k}" / "bag", compression, True)
-        theirs = write(tmp_path / f"rosbags{k}" / "bag", compression, False)
-        assert direct == theirs and len(direct[0]) > 3 * 2 ** 20 / (20 if compression else 1)
-    write(tmp_path / "per_message" / "bag", CompressionMode.MESSAGE, True)
+        theirs = write(tmp_path / f"rosbags{k}" / "bag", compression, "rosbags")
+        assert len(theirs[0]) > 3 * 2 ** 20 / (20 if compression else 1)
+        for how in ("one", "many"):
+            assert write(tmp_path / f"{how}{k}" / "bag", compression, how) == theirs, how
+    write(tmp_path / "per_message" / "bag", CompressionMode.MESSAGE, "one")
     with Writer(tmp_path / "sqlite", version=9) as w:
         assert io._mcap_writer(w) is None
 

@@ -322,19 +322,19 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                     msgs = builder.build(out, intake.origin, intake.values(out.t))
                     st = msgs.misalignment.header.stamp
                     log_ns = st.sec * NS_PER_S + st.nanosec
-                    for (name, conn, encode) in conns:
-                        bag.write_raw(conn, log_ns, encode(getattr(msgs, name)))
+                    items = [(conn, encode(getattr(msgs, name))) for name, conn, encode in conns]
                     if next_diag_ns is None or log_ns >= next_diag_ns:
                         arr = cdr.DiagnosticArray(cdr.Header(cdr.Time(st.sec, st.nanosec)),
                                                   [msgs.status])
-                        bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
+                        items.append((diag_conn, cdr.encode_diagnostic_array(arr)))
                         next_diag_ns = log_ns + diag_period_ns
                     mounting = builder.mounting(out) if mounting_conns else None
                     if mounting is not None:
-                        for (conn, encode), msg in zip(mounting_conns, mounting):
-                            bag.write_raw(conn, log_ns, encode(msg))
+                        items += [(conn, encode(msg))
+                                  for (conn, encode), msg in zip(mounting_conns, mounting)]
                     if weights_conn is not None and out.model_weights:
-                        bag.write_raw(weights_conn, log_ns, encode_weights(model_weights_msg(out)))
+                        items.append((weights_conn, encode_weights(model_weights_msg(out))))
+                    bag.write_many(log_ns, items)
                     kept.add(out)
                     if outputs is not None:
                         outputs.append(out)
@@ -343,8 +343,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                         est = builder.estimates(out)
                         st = est.misalignment.header.stamp
                         log_ns = st.sec * NS_PER_S + st.nanosec
-                        for field, conn, encode in shadow_conns[name]:
-                            bag.write_raw(conn, log_ns, encode(getattr(est, field)))
+                        bag.write_many(log_ns, [(conn, encode(getattr(est, field)))
+                                                for field, conn, encode in shadow_conns[name]])
                     for out in outs_of:
                         shadow_kept[name].add(out)
                     if shadow_outputs is not None:

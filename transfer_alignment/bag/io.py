@@ -305,7 +305,8 @@ class BagWriter:
     """A new rosbag2 at ``path`` (which must not exist) with ``storage`` 'mcap' or 'sqlite3'.
 
     Use as a context manager (or call :meth:`close`); :meth:`add_topic` registers a topic and
-    returns its connection, :meth:`write` writes an rclpy message, :meth:`write_raw` CDR bytes.
+    returns its connection, :meth:`write` writes an rclpy message, :meth:`write_raw` CDR bytes,
+    :meth:`write_many` the CDR bytes of several topics at one log time (an epoch's outputs).
     """
 
     def __init__(self, path: str | Path, storage: str = "mcap"):
@@ -326,7 +327,9 @@ class BagWriter:
             raise BagError(f"{self.path}: cannot create the bag ({describe(err)})") from None
         self._connections: dict[str, object] = {}
         self.count = 0
-        self._write = _mcap_writer(self._writer) or self._writer.write
+        direct = _mcap_writer(self._writer)
+        self._write = direct[0] if direct else self._writer.write
+        self._write_many = direct[1] if direct else self._write_one_by_one
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -356,6 +359,16 @@ class BagWriter:
         self._write(conn, int(log_ns), data)
         self.count += 1
 
+    def write_many(self, log_ns: int, items: list) -> None:
+        """Write ``(connection, CDR bytes)`` pairs, all at log time ``log_ns``, in order."""
+        self._write_many(int(log_ns), items)
+        self.count += len(items)
+
+    def _write_one_by_one(self, log_ns: int, items: list) -> None:
+        write = self._write
+        for conn, data in items:
+            write(conn, log_ns, data)
+
     def set_custom_data(self, key: str, value: str) -> None:
         """A key/value of the metadata's ``custom_data``."""
         self._writer.set_custom_data(key, value)
@@ -380,11 +393,13 @@ _MCAP_CHUNK_BYTES = 2 ** 20
 
 
 def _mcap_writer(writer):
-    """``write(connection, log time ns, data)`` straight into the pending chunk of an open
-    rosbags mcap ``writer`` (compressed per chunk or not at all): the bytes and the
-    bookkeeping of rosbags' ``Writer.write`` and ``McapWriter.write`` (rosbags 0.11) in one
-    pack and two writes per message instead of about ten (3 us instead of 9); None for any
-    other storage or compression, written by rosbags.  The connection must be the writer's."""
+    """``write(connection, log time ns, data)`` and ``write_many(log time ns, [(connection,
+    data), ...])`` straight into the pending chunk of an open rosbags mcap ``writer``
+    (compressed per chunk or not at all): the bytes and the bookkeeping of rosbags'
+    ``Writer.write`` and ``McapWriter.write`` (rosbags 0.11), chunks closed where rosbags
+    closes them, in one pack and two writes per message instead of about ten (3 us instead
+    of 9), the bookkeeping of the log time once per ``write_many``; None for any other
+    storage or compression, written by rosbags.  The connections must be the writer's."""
     from rosbags.rosbag2 import CompressionMode
     from rosbags.rosbag2.storage_mcap import McapWriter
 
@@ -393,10 +408,7 @@ def _mcap_writer(writer):
         return None
     counts, stats, head = writer.counts, storage.channel_stats, _MCAP_MESSAGE_HEAD.pack
 
-    def write(connection, timestamp: int, data: bytes) -> None:
-        cid = connection.id
-        counts[cid] += 1
-        stats[cid] += 1
+    def stamp(timestamp: int) -> None:
         if timestamp < writer.min_timestamp:
             writer.min_timestamp = timestamp
         if timestamp > writer.max_timestamp:
@@ -410,14 +422,38 @@ def _mcap_writer(writer):
             chunk.message_start_time = timestamp
         if timestamp > chunk.message_end_time:
             chunk.message_end_time = timestamp
-        bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
-        bio.write(head(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
-        bio.write(data)
-        if bio.tell() > _MCAP_CHUNK_BYTES:
-            storage.close_chunk()
 
-    return write
+    def write(connection, timestamp: int, data: bytes) -> None:
+        write_many(timestamp, ((connection, data),))
+
+    def write_many(timestamp: int, items) -> None:
+        stamp(timestamp)
+        chunk = storage.chunk
+        bio, msgs = chunk.bio, chunk.msgs
+        pos = bio.tell()
+        parts: list = []
+        for connection, data in items:
+            if chunk is None:          # the chunk was closed before this message
+                chunk = storage.chunk
+                chunk.message_start_time = chunk.message_end_time = timestamp
+                bio, msgs = chunk.bio, chunk.msgs
+                pos = bio.tell()
+            cid = connection.id
+            counts[cid] += 1
+            stats[cid] += 1
+            msgs[cid].append((timestamp, pos))
+            parts.append(head(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
+            parts.append(data)
+            pos += 31 + len(data)
+            if pos > _MCAP_CHUNK_BYTES:
+                bio.write(b"".join(parts))
+                parts = []
+                storage.close_chunk()
+                chunk = None
+        if parts:
+            bio.write(b"".join(parts))
+
+    return write, write_many
 
 
 def message_class(msgtype: str):
