@@ -218,6 +218,27 @@ def test_fast_nav_sat_fix_decoding_equals_rosbags(stamp, frame, status, service,
     _decoded_equal(_fix(stamp, frame, status, service, v, cov_type), "sensor_msgs/msg/NavSatFix")
 
 
+@SETTINGS
+@given(st.lists(st.tuples(STAMPS, st.integers(-2, 2), st.integers(0, 15),
+                          st.lists(FLOATS | st.sampled_from([0.0, -0.0]), min_size=12,
+                                   max_size=12), st.integers(0, 3)), min_size=1, max_size=6),
+       TEXT, st.booleans())
+def test_bulk_fix_decoding_equals_decoding_one_by_one(items, frame, constant_covariance):
+    """A batch of NavSatFix of one frame id: status, service, position, covariance (constant
+    over the batch or not) and its type per message."""
+    if constant_covariance:
+        c0 = items[0][3][3:]
+        items = [(stamp, status, service, v[:3] + c0, kind)
+                 for stamp, status, service, v, kind in items]
+    msgs = [_fix(stamp, frame, status, service, v, kind)
+            for stamp, status, service, v, kind in items]
+    _bulk_equals_one_by_one(msgs, "sensor_msgs/msg/NavSatFix")
+    raws = [serialize_message(m) for m in msgs]
+    other = serialize_message(_fix(items[0][0], frame + "x", 0, 1, [0.5] * 12, 0))
+    assert cdr.nav_sat_fix_many(raws + [other]) is None
+    assert cdr.nav_sat_fix_many(raws + [raws[0] + b"\x00"]) is None
+
+
 def test_big_endian_cdr_goes_to_rosbags():
     ts = io.typestore()
     Imu_, Header, Time_ = (ts.types[n] for n in ("sensor_msgs/msg/Imu", "std_msgs/msg/Header",

@@ -383,9 +383,37 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
             for s, ns, r, pc, tc in zip(secs, nsecs, v, _block(d, 7, 43), _block(d, 49, 85)))
 
 
+def nav_sat_fix_many(raws: list[bytes]) -> Iterator[NavSatFix] | None:
+    """:func:`nav_sat_fix` of little-endian CDR payloads of one layout decoded together, as
+    :func:`odometry_many`; None for payloads that differ in layout."""
+    first = raws[0]
+    if first[:2] != _CDR_LE:
+        return None
+    header, pos = _header(first)
+    service = pos + 1 + -(pos + 1 - 4) % 2
+    doubles = service + 2 + -(service + 2 - 4) % 8
+    a = _rows(raws, pos, doubles - pos + _FIX.size)
+    if a is None:
+        return None
+    rest = a[:, pos:]
+    status = rest[:, 0].view(np.int8).tolist()
+    k = service - pos
+    services = np.ascontiguousarray(rest[:, k:k + 2]).view("<u2")[:, 0].tolist()
+    k = doubles - pos
+    d = np.ascontiguousarray(rest[:, k:k + 96]).view("<f8")
+    kinds = rest[:, k + 96].tolist()
+    secs, nsecs = (x.tolist() for x in _stamps(a))
+    v = d[:, :3].tolist()
+    frame = header.frame_id
+    return (NavSatFix(Header(Time(s, ns), frame), NavSatStatus(st, sv), r[0], r[1], r[2], c, kind)
+            for s, ns, st, sv, r, c, kind in zip(secs, nsecs, status, services, v,
+                                                   _block(d, 3, 12), kinds))
+
+
 #: Bulk decoders of the input types whose payloads repeat one layout.
 BULK: dict[str, Callable[[list], Iterator | None]] = {
     "nav_msgs/msg/Odometry": odometry_many,
+    "sensor_msgs/msg/NavSatFix": nav_sat_fix_many,
 }
 
 
