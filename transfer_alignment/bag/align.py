@@ -122,49 +122,47 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
     """``(bag topic, log time ns, message)`` of the topics ``types`` ({bag topic: msgtype}) of
     an open reader in log-time order.  IMU messages are decoded and checked a batch at a time
     (cdr.imu_columns, ros/imu_fields.py): each one that passes ``convert.check_imu``
-    comes as its ``ImuFields``, the others as messages; odometry is decoded in bulk
-    (cdr.BULK), anything else one by one (cdr.decoder).  BagError naming the first corrupt
-    message (of bag ``source``); the messages before it are delivered."""
+    comes as its ``ImuFields``, the others as messages; odometry and fixes are decoded in
+    bulk (cdr.BULK), from an indexed mcap chunk without cutting their payloads out first
+    (io.message_columns), anything else one by one (cdr.decoder).  BagError naming the first
+    corrupt message (of bag ``source``); the messages before it are delivered."""
     from transfer_alignment.ros.imu_fields import imu_fields_many
 
     from . import cdr
 
     ts = io.typestore()
     one = {topic: cdr.decoder(msgtype, ts) for topic, msgtype in types.items()}
-    bulk = {topic: cdr.BULK[msgtype] for topic, msgtype in types.items() if msgtype in cdr.BULK}
-    imus = [topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"]
+    bulk = {topic: cdr.BULK.get(msgtype) for topic, msgtype in types.items()}
+    imus = {topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"}
     n = 0
-    for batch in io.message_batches(reader, list(types)):
-        decoded = {}
-        for topic in imus:
-            raws = [raw for t, _, raw in batch if t == topic]
+    for batch in io.message_columns(reader, list(types)):
+        # Per topic, its messages in order: decoded ones, or payloads (bytes) to decode below.
+        streams = {}
+        for topic in set(batch.topics):
+            got = None
             try:
-                columns = cdr.imu_columns(raws) if raws else None
-                if columns is not None:
-                    decoded[topic] = iter(imu_fields_many(*columns))
+                rows = batch.rows(topic)
+                if rows is not None and topic in imus:
+                    columns = cdr.imu_columns(rows)
+                    if columns is not None:
+                        got = imu_fields_many(*columns)
+                        if None in got:     # refused by the fast test: checked whole
+                            got = [f if f is not None else raw
+                                   for f, raw in zip(got, batch.payloads(topic))]
+                elif rows is not None and bulk[topic] is not None:
+                    got = bulk[topic](rows)
             except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
-                pass
-        for topic, many in bulk.items():
-            raws = [raw for t, _, raw in batch if t == topic]
-            try:
-                msgs = many(raws) if raws else None
-            except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
-                msgs = None
-            if msgs is not None:
-                decoded[topic] = iter(msgs)
-        for topic, log_ns, raw in batch:
+                got = None
+            streams[topic] = iter(batch.payloads(topic) if got is None else got)
+        for topic, log_ns in zip(batch.topics, batch.log_ns):
             n += 1
-            it = decoded.get(topic)
-            if it is not None:
-                msg = next(it)
-                if msg is not None:
-                    yield topic, log_ns, msg
-                    continue
-            try:
-                msg = one[topic](raw)
-            except Exception as err:  # noqa: BLE001 - a corrupt message payload
-                raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) is "
-                               f"corrupt ({io.describe(err)})") from None
+            msg = next(streams[topic])
+            if type(msg) is bytes:
+                try:
+                    msg = one[topic](msg)
+                except Exception as err:  # noqa: BLE001 - a corrupt message payload
+                    raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) "
+                                   f"is corrupt ({io.describe(err)})") from None
             yield topic, log_ns, msg
 
 

@@ -309,18 +309,31 @@ def nav_sat_fix(raw: bytes) -> NavSatFix:
     return NavSatFix(header, status, d[0], d[1], d[2], d[3:12], d[12])
 
 
-def _rows(raws: list[bytes], start: int, size: int):
-    """The equal-length payloads ``raws`` as a (N, length) uint8 array when their bytes before
-    ``start`` agree apart from the stamp (encapsulation, frame ids) and each is ``start +
-    size`` long; None otherwise."""
-    length = start + size
-    if any(len(r) != length for r in raws):
+def _stacked(raws) -> np.ndarray | None:
+    """Payloads as the rows of an (N, length) uint8 array: ``raws`` itself when it is one, the
+    list of bytes ``raws`` joined when they are of one length; None otherwise."""
+    if isinstance(raws, np.ndarray):
+        return raws
+    if any(len(r) != len(raws[0]) for r in raws):
         return None
-    a = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), length)
+    return np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
+
+
+def _rows(a: np.ndarray, start: int, size: int):
+    """The payload rows ``a`` when their bytes before ``start`` agree apart from the stamp
+    (encapsulation, frame ids) and each is ``start + size`` long; None otherwise."""
+    if a.shape[1] != start + size:
+        return None
     head = a[:, :start]
     if not ((head[:, :4] == head[0, :4]).all() and (head[:, 12:] == head[0, 12:]).all()):
         return None
     return a
+
+
+def _first(a: np.ndarray) -> bytes | None:
+    """The first payload of the rows ``a`` if it is little-endian CDR."""
+    first = a[0].tobytes()
+    return first if first[:2] == _CDR_LE else None
 
 
 def _block(d: np.ndarray, lo: int, hi: int) -> list:
@@ -338,18 +351,20 @@ def _stamps(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return st[:, :4].view("<i4")[:, 0], st[:, 4:].view("<u4")[:, 0]
 
 
-def imu_columns(raws: list[bytes]) -> tuple | None:
-    """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id) as
-    columns, for ros/imu_fields.imu_fields_many: (frame id, sec, nanosec (integer arrays), the
-    37 doubles of each message (N, 37), (the rate covariances, the specific-force
-    covariances): a tuple per message, the same tuple for the whole batch when its bits do
-    not change); None for payloads that differ in layout (decode those one by one)."""
-    first = raws[0]
-    if first[:2] != _CDR_LE:
+def imu_columns(raws) -> tuple | None:
+    """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id; a
+    list of bytes or the rows of a uint8 array) as columns, for
+    ros/imu_fields.imu_fields_many: (frame id, sec, nanosec (integer arrays), the 37 doubles
+    of each message (N, 37), (the rate covariances, the specific-force covariances): a tuple
+    per message, the same tuple for the whole batch when its bits do not change); None for
+    payloads that differ in layout (decode those one by one)."""
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
         return None
     end = 16 + _STAMP_LEN.unpack_from(first, 4)[2]
     start = end + -(end - 4) % 8
-    a = _rows(raws, start, _IMU.size)
+    a = _rows(a, start, _IMU.size)
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
@@ -360,15 +375,17 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
     """:func:`odometry` of little-endian CDR payloads of one layout decoded together: one
     numpy view instead of an unpack per message, the covariances of the whole batch shared
     when they do not change, the objects built as they are consumed (alive all at once they
-    cost more in allocation and garbage collection than the unpacking saves); None for
-    payloads that differ in layout (decode those one by one)."""
-    first = raws[0]
-    if first[:2] != _CDR_LE:
+    cost more in allocation and garbage collection than the unpacking saves); ``raws``: a
+    list of bytes or the rows of a uint8 array; None for payloads that differ in layout
+    (decode those one by one)."""
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
         return None
     header, pos = _header(first)
     child, pos = _string(first, pos)
     start = pos + -(pos - 4) % 8
-    a = _rows(raws, start, _ODOM.size)
+    a = _rows(a, start, _ODOM.size)
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
@@ -386,13 +403,14 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
 def nav_sat_fix_many(raws: list[bytes]) -> Iterator[NavSatFix] | None:
     """:func:`nav_sat_fix` of little-endian CDR payloads of one layout decoded together, as
     :func:`odometry_many`; None for payloads that differ in layout."""
-    first = raws[0]
-    if first[:2] != _CDR_LE:
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
         return None
     header, pos = _header(first)
     service = pos + 1 + -(pos + 1 - 4) % 2
     doubles = service + 2 + -(service + 2 - 4) % 8
-    a = _rows(raws, pos, doubles - pos + _FIX.size)
+    a = _rows(a, pos, doubles - pos + _FIX.size)
     if a is None:
         return None
     rest = a[:, pos:]

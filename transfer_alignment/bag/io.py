@@ -25,6 +25,8 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
 
+import numpy as np
+
 #: Storage plugins of the writer, by their rosbag2 names.
 STORAGES = ("mcap", "sqlite3")
 
@@ -134,13 +136,83 @@ def message_batches(reader, topics: Sequence[str] | None = None, start_ns: int |
     """The messages of :func:`messages` in lists (an mcap chunk's, or :data:`BATCH` at a time),
     for decoding in bulk; BagError if the storage fails on the way (the batches before are
     delivered)."""
+    for batch in message_columns(reader, topics, start_ns, stop_ns):
+        yield batch.items()
+
+
+class MessageBatch:
+    """The messages of one batch of :func:`message_columns`: ``topics`` and ``log_ns`` (lists,
+    one entry per message in log-time order) and each topic's payloads in that order, as
+    bytes (:meth:`payloads`) or, when they are of one length, as the rows of a uint8 array
+    (:meth:`rows`).  An indexed mcap chunk's payloads stay in the chunk until asked for."""
+
+    __slots__ = ("topics", "log_ns", "_items", "_raw", "_spans")
+
+    def __init__(self, topics: list, log_ns: list, items: list | None = None,
+                 raw: bytes | None = None, spans: dict | None = None):
+        self.topics, self.log_ns = topics, log_ns
+        self._items, self._raw, self._spans = items, raw, spans
+
+    @classmethod
+    def of_items(cls, items: list) -> "MessageBatch":
+        """The batch of ``(topic, log time ns, payload)`` items (in log-time order)."""
+        return cls([t for t, _, _ in items], [n for _, n, _ in items], items)
+
+    def __len__(self) -> int:
+        return len(self.topics)
+
+    def items(self) -> list[tuple[str, int, bytes]]:
+        """``(topic, log time ns, payload)`` of every message."""
+        if self._items is None:
+            raw, spans = self._raw, self._spans
+            payloads = {t: iter(self.payloads(t)) for t in spans}
+            self._items = list(zip(self.topics, self.log_ns,
+                                   [next(payloads[t]) for t in self.topics]))
+        return self._items
+
+    def payloads(self, topic: str) -> list[bytes]:
+        """The payloads of ``topic``'s messages."""
+        if self._items is not None:
+            return [raw for t, _, raw in self._items if t == topic]
+        span = self._spans.get(topic)
+        if span is None:
+            return []
+        starts, ends = span
+        return list(map(self._raw.__getitem__, map(slice, starts.tolist(), ends.tolist())))
+
+    def rows(self, topic: str) -> np.ndarray | None:
+        """``topic``'s payloads as the rows of an (N, length) uint8 array; None when there are
+        none or they differ in length."""
+        if self._items is not None:
+            raws = self.payloads(topic)
+            if not raws or any(len(r) != len(raws[0]) for r in raws):
+                return None
+            return np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), -1)
+        span = self._spans.get(topic)
+        if span is None or not len(span[0]):
+            return None
+        starts, ends = span
+        size = int(ends[0] - starts[0])
+        if not (ends - starts == size).all():
+            return None
+        windows = np.lib.stride_tricks.sliding_window_view(
+            np.frombuffer(self._raw, dtype=np.uint8), size)
+        return windows[starts]
+
+
+def message_columns(reader, topics: Sequence[str] | None = None, start_ns: int | None = None,
+                    stop_ns: int | None = None) -> Iterator[MessageBatch]:
+    """The batches of :func:`message_batches` as :class:`MessageBatch` (an indexed mcap
+    chunk's payloads cut only when asked for); BagError if the storage fails on the way (the
+    batches before are delivered)."""
     conns = [c for c in reader.connections if topics is None or c.topic in topics]
     if not conns:
         return
     it = _mcap_messages(reader, {c.topic for c in conns}, start_ns, stop_ns)
     if it is None:
-        it = _batched((c.topic, log_ns, raw) for c, log_ns, raw in
-                      reader.messages(connections=conns, start=start_ns, stop=stop_ns))
+        it = map(MessageBatch.of_items, _batched(
+            (c.topic, log_ns, raw) for c, log_ns, raw in
+            reader.messages(connections=conns, start=start_ns, stop=stop_ns)))
     n = 0
     while True:
         try:
@@ -201,6 +273,17 @@ def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int 
     hi = 2 ** 64 if stop_ns is None else stop_ns
     chunks = [c for c in chunks if c.message_end_time >= lo and c.message_start_time < hi
               and any(c.channel_count.get(i, 0) for i in channels)]
+    # The message indexes are used when they list every message of the bag's metadata.
+    listed = {t: 0 for t in topics}
+    for c in mcap.chunks:
+        for cid, count in c.channel_count.items():
+            if cid in channels:
+                listed[channels[cid]] += count
+    recorded = {t: 0 for t in topics}
+    for c in reader.connections:
+        if c.topic in recorded:
+            recorded[c.topic] += c.msgcount
+    indexed = listed == recorded
 
     def generate():
         bio = mcap.bio
@@ -210,23 +293,95 @@ def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int 
             bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
             raw = decompress(bio.read(chunk.compressed_size), chunk.compression,
                              chunk.uncompressed_size, crc)
-            found = []
-            pos, end = 0, len(raw)
-            while pos < end:
-                op, size = _MCAP_RECORD.unpack_from(raw, pos)
-                body = pos + 9
-                pos = body + size
-                if op == 0x05:
-                    cid, _, log_ns, _ = _MCAP_MESSAGE.unpack_from(raw, body)
-                    if cid in channels and lo <= log_ns < hi:
-                        found.append((channels[cid], log_ns, raw[body + 22:pos]))
-            if pos != end:
-                raise BagError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
-            found.sort(key=_log_time)       # stable: ties keep their order in the file
-            if found:
+            found = (_indexed_messages(bio, chunk, raw, channels, lo, hi) if indexed
+                     else None)
+            if found is None:
+                found = MessageBatch.of_items(_walked_messages(chunk, raw, channels, lo, hi))
+            if len(found):
                 yield found
 
     return generate()
+
+
+def _walked_messages(chunk, raw: bytes, channels: dict, lo: int, hi: int) -> list:
+    """The messages of ``channels`` ({channel id: topic}) with ``lo <= log time < hi`` in the
+    decompressed ``chunk`` ``raw``, record by record, in log-time order (ties in file order)."""
+    found = []
+    pos, end = 0, len(raw)
+    while pos < end:
+        op, size = _MCAP_RECORD.unpack_from(raw, pos)
+        body = pos + 9
+        pos = body + size
+        if op == 0x05:
+            cid, _, log_ns, _ = _MCAP_MESSAGE.unpack_from(raw, body)
+            if cid in channels and lo <= log_ns < hi:
+                found.append((channels[cid], log_ns, raw[body + 22:pos]))
+    if pos != end:
+        raise BagError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
+    found.sort(key=_log_time)       # stable: ties keep their order in the file
+    return found
+
+
+_MCAP_INDEX_HEAD = struct.Struct("<BQHI")    # opcode, length, channel id, array bytes
+
+
+def _indexed_messages(bio, chunk, raw: bytes, channels: dict, lo: int, hi: int
+                      ) -> MessageBatch | None:
+    """The messages of :func:`_walked_messages` from the chunk's message index records
+    (numpy, no Python code per message; the payloads left in ``raw``); None (walk the
+    records) when an index is missing or does not match the records it points to (opcode,
+    channel, log time, length within the chunk)."""
+    cids, logs, offsets = [], [], []
+    for cid in channels:
+        where = chunk.message_index_offsets.get(cid)
+        if where is None:
+            if chunk.channel_count.get(cid, 0):
+                return None
+            continue
+        bio.seek(where)
+        head = bio.read(_MCAP_INDEX_HEAD.size)
+        if len(head) < _MCAP_INDEX_HEAD.size:
+            return None
+        op, _, channel, size = _MCAP_INDEX_HEAD.unpack(head)
+        if op != 0x07 or channel != cid or size % 16:
+            return None
+        pairs = np.frombuffer(bio.read(size), dtype="<u8")
+        if len(pairs) != size // 8:
+            return None
+        pairs = pairs.reshape(-1, 2)
+        logs.append(pairs[:, 0])
+        offsets.append(pairs[:, 1].astype(np.int64))
+        cids.append(np.full(len(pairs), cid, dtype=np.int64))
+    if not logs:
+        return MessageBatch([], [])
+    log, off, cid = (np.concatenate(x) for x in (logs, offsets, cids))
+    end = len(raw)
+    if len(off) and (int(off.max()) > end - 31 or int(off.min()) < 0):
+        return None
+    buf = np.frombuffer(raw, dtype=np.uint8)
+    head = buf[off[:, None] + np.arange(31)]    # opcode, length, channel, sequence, log, publish
+    length = np.ascontiguousarray(head[:, 1:9]).view("<u8")[:, 0]
+    if not ((head[:, 0] == 0x05).all()
+            and (np.ascontiguousarray(head[:, 9:11]).view("<u2")[:, 0] == cid).all()
+            and (np.ascontiguousarray(head[:, 15:23]).view("<u8")[:, 0] == log).all()
+            and (length >= 22).all() and (length <= end - 9 - off).all()):
+        return None
+    order = np.lexsort((off, log))
+    if lo > 0 or hi < 2 ** 64:
+        sorted_log = log[order]
+        order = order[(sorted_log >= max(lo, 0)) & (sorted_log < min(hi, 2 ** 64))]
+    cid, start = cid[order], off[order] + 31
+    stop = off[order] + 9 + length[order].astype(np.int64)
+    ids: dict[str, list[int]] = {}
+    for c, topic in channels.items():
+        ids.setdefault(topic, []).append(c)
+    spans = {}
+    for topic, of_topic in ids.items():
+        mine = np.isin(cid, of_topic)
+        if mine.any():
+            spans[topic] = (start[mine], stop[mine])
+    return MessageBatch(list(map(channels.__getitem__, cid.tolist())), log[order].tolist(),
+                        raw=raw, spans=spans)
 
 
 def _log_time(item: tuple) -> int:
