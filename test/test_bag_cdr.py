@@ -414,3 +414,25 @@ def test_the_multi_array_encoder_is_rclpy_s_layout_with_zero_padding(labels, n):
     assert deserialize_message(raw, Float64MultiArray) == msg
     assert len(raw) == len(serialize_message(msg))
     assert raw == cdr.encoder("std_msgs/msg/Float64MultiArray")(msg)
+
+
+def test_the_recorded_schemas_are_the_typestore_s(tmp_path):
+    """bag/schemas.py against rosbags' Jazzy typestore: the same definitions and hashes, the
+    module's text as its generator writes it, and BagWriter's connection of an output type
+    (from the table) equal to the typestore's."""
+    from pathlib import Path
+
+    from transfer_alignment.bag import schemas
+
+    ts = io.typestore()
+    assert schemas.SCHEMAS == schemas.generate(ts)
+    text = Path(schemas.__file__).read_text()
+    assert text.endswith(schemas._MARK + schemas.source(schemas.SCHEMAS))
+    with io.BagWriter(tmp_path / "bag") as bag:
+        for msgtype in schemas.TYPES:
+            conn = bag.add_topic("/" + msgtype.replace("/", "_"), msgtype)
+            msgdef, _ = ts.generate_msgdef(msgtype, ros_version=2)
+            assert (conn.msgdef.data, conn.digest) == (msgdef, ts.hash_rihs01(msgtype))
+            assert conn.msgdef.format.name == "MSG"
+        with pytest.raises(io.BagError, match="not a ROS 2 Jazzy type"):
+            bag.add_topic("/x", "nope_msgs/msg/Nothing")

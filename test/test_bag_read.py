@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from rosbags.rosbag2 import StoragePlugin, Writer
 
-from transfer_alignment.bag import align, io, make
+from transfer_alignment.bag import align, io, make, mcap
 from transfer_alignment.bag.io import BagError
 
 SCENARIO = {"extends": "short", "duration_s": 8.0, "align_duration_s": 6.0}
@@ -130,7 +130,7 @@ def test_reading_mcap_chunks_directly_keeps_rosbags_order(plain, tmp_path):
             w.write(conns[topic], log_ns, raw)
     for path, direct in ((bag, True), (bag / "flight.mcap", True), (shuffled, False)):
         with io.open_bag(path) as reader:
-            assert (io._mcap_messages(reader, {"/slave/imu"}, None, None) is not None) == direct
+            assert (mcap.chunk_batches(reader, {"/slave/imu"}, None, None) is not None) == direct
             t0 = reader.start_time
             for topics, lo, hi in ((None, None, None),
                                    (["/slave/imu", "/master/fix"], t0 + 10**9, t0 + 3 * 10**9)):
@@ -169,7 +169,7 @@ def test_writing_mcap_chunks_directly_gives_rosbags_bytes(plain, tmp_path):
             w.set_compression(compression, CompressionFormat.ZSTD)
         with w:
             conns = {t: w.add_connection(t, types[t], typestore=io.typestore()) for t in types}
-            direct = io._mcap_writer(w)
+            direct = mcap.direct_writer(w)
             if compression == CompressionMode.MESSAGE:
                 assert direct is None
                 return
@@ -189,7 +189,7 @@ def test_writing_mcap_chunks_directly_gives_rosbags_bytes(plain, tmp_path):
             assert write(tmp_path / f"{how}{k}" / "bag", compression, how) == theirs, how
     write(tmp_path / "per_message" / "bag", CompressionMode.MESSAGE, "one")
     with Writer(tmp_path / "sqlite", version=9) as w:
-        assert io._mcap_writer(w) is None
+        assert mcap.direct_writer(w) is None
 
 
 def run_cli(*args, env=None):

@@ -130,7 +130,7 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
 
     from . import cdr
 
-    ts = io.typestore()
+    ts = io.LazyTypestore()
     one = {topic: cdr.decoder(msgtype, ts) for topic, msgtype in types.items()}
     bulk = {topic: cdr.BULK.get(msgtype) for topic, msgtype in types.items()}
     imus = {topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"}
