@@ -436,3 +436,23 @@ def test_the_recorded_schemas_are_the_typestore_s(tmp_path):
             assert conn.msgdef.format.name == "MSG"
         with pytest.raises(io.BagError, match="not a ROS 2 Jazzy type"):
             bag.add_topic("/x", "nope_msgs/msg/Nothing")
+
+
+@pytest.mark.parametrize("weights", [{"full15": 0.75, "full21": 0.25}, {"a": 1}, {}])
+def test_the_model_weights_message_encodes_as_rclpy_s(weights):
+    """outputs.model_weights_msg (bag/messages.py's objects) against the rclpy message of the
+    same weights: the same bytes, which rclpy decodes to that message."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from transfer_alignment.ros.outputs import model_weights_msg
+
+    class Out:
+        model_weights = weights
+
+    msg = Float64MultiArray()
+    n = len(weights)
+    msg.layout.dim = [MultiArrayDimension(label=",".join(weights), size=n, stride=n)]
+    msg.data = [float(w) for w in weights.values()]
+    raw = cdr.encoder("std_msgs/msg/Float64MultiArray")(model_weights_msg(Out()))
+    assert raw == cdr.encode_float64_multi_array(msg)
+    assert deserialize_message(raw, Float64MultiArray) == msg

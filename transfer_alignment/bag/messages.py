@@ -216,6 +216,37 @@ class DiagnosticArray:
         self.status = [] if status is None else status
 
 
+class MultiArrayDimension:
+    """std_msgs/MultiArrayDimension."""
+
+    __slots__ = ("label", "size", "stride")
+
+    def __init__(self, label: str = "", size: int = 0, stride: int = 0):
+        self.label = label
+        self.size = size
+        self.stride = stride
+
+
+class MultiArrayLayout:
+    """std_msgs/MultiArrayLayout."""
+
+    __slots__ = ("dim", "data_offset")
+
+    def __init__(self, dim: list | None = None, data_offset: int = 0):
+        self.dim = [] if dim is None else dim
+        self.data_offset = data_offset
+
+
+class Float64MultiArray:
+    """std_msgs/Float64MultiArray."""
+
+    __slots__ = ("layout", "data")
+
+    def __init__(self, layout: MultiArrayLayout | None = None, data: list | None = None):
+        self.layout = MultiArrayLayout() if layout is None else layout
+        self.data = [] if data is None else data
+
+
 #: The output message classes by their names in ros/convert.MessageTypes.
 MESSAGE_CLASSES: dict[str, type] = {
     "Vector3Stamped": Vector3Stamped, "Float64": Float64, "Odometry": Odometry,

@@ -19,12 +19,13 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import NavSatFix
-from std_msgs.msg import Float64, Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64, Float64MultiArray
 
 from transfer_alignment.align.aligner import ARCMIN, DEG_H, MG
 from transfer_alignment.align.params import bank_candidates
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState, NavSolution
 
+from transfer_alignment.bag import messages
 from transfer_alignment.model.augmented import layout
 
 from . import convert as C
@@ -71,12 +72,12 @@ MODEL_WEIGHTS_TOPIC = ("alignment/model_weights", Float64MultiArray)
 
 
 def model_weights_msg(out: AlignmentOutput) -> Float64MultiArray:
-    """The model weights of ``out`` (``out.model_weights``, align/bank.py) as a message."""
+    """The model weights of ``out`` (``out.model_weights``, align/bank.py) as a message: the
+    object of Float64MultiArray's fields of bag/messages.py, for the CDR encoder (rclpy's
+    message takes about 10 times longer to build)."""
     names, weights = list(out.model_weights), [float(w) for w in out.model_weights.values()]
-    msg = Float64MultiArray()
-    msg.layout.dim = [MultiArrayDimension(label=",".join(names), size=len(names), stride=len(names))]
-    msg.data = weights
-    return msg
+    return messages.Float64MultiArray(messages.MultiArrayLayout(
+        [messages.MultiArrayDimension(",".join(names), len(names), len(names))]), weights)
 
 
 #: Models with mounting states (beyond the contract): the mounting estimate ``mu`` (rotation
