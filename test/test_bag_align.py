@@ -225,3 +225,26 @@ def test_imus_checked_in_bulk_give_what_the_intake_gives_message_by_message(demo
         assert a.t == b.t and a.state == b.state
         assert np.array_equal(a.phi_enu, b.phi_enu) and np.array_equal(a.gyro_bias_flu,
                                                                         b.gyro_bias_flu)
+
+
+def test_align_bag_collects_garbage_rarely_and_restores_the_collector():
+    """align_bag's collector settings (align._collecting_rarely): inside, the objects alive
+    before frozen and the youngest generation's threshold raised; after, the settings of
+    before, also when the run raises."""
+    import gc
+
+    seen = []
+
+    @align._collecting_rarely
+    def run(fail):
+        seen.append((gc.get_threshold()[0], gc.get_freeze_count() > 0))
+        if fail:
+            raise io.BagError("failed")
+        return 7
+
+    before = gc.get_threshold()
+    assert run(False) == 7
+    with pytest.raises(io.BagError):
+        run(True)
+    assert seen == [(align.GC_THRESHOLD, True)] * 2
+    assert gc.get_threshold() == before and gc.get_freeze_count() == 0

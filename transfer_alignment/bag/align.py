@@ -23,6 +23,8 @@ master/odometry or master/fix gets a BagError listing its topics and how to rema
 """
 from __future__ import annotations
 
+import functools
+import gc
 import math
 import sys
 import time
@@ -241,6 +243,31 @@ class AlignBagResult:
         return self.span_s / self.elapsed_s if self.elapsed_s > 0 else math.inf
 
 
+def _collecting_rarely(run):
+    """``run`` with the objects alive before it frozen out of the garbage collector
+    (gc.freeze: the modules, numba's and scipy's internals) and the youngest generation
+    collected every :data:`GC_THRESHOLD` allocations instead of 700; both restored after.
+    align-bag makes a few short-lived objects per message, which made the collector's passes
+    8-15 % of its CPU time (834 s flight)."""
+    @functools.wraps(run)
+    def wrapped(*args, **kwargs):
+        threshold = gc.get_threshold()
+        gc.freeze()
+        gc.set_threshold(GC_THRESHOLD, *threshold[1:])
+        try:
+            return run(*args, **kwargs)
+        finally:
+            gc.set_threshold(*threshold)
+            gc.unfreeze()
+
+    return wrapped
+
+
+#: Allocations between two collections of the youngest generation during align-bag.
+GC_THRESHOLD = 10_000
+
+
+@_collecting_rarely
 def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, Any] | None = None,
               node_params: Mapping[str, Any] | None = None,
               remap: Mapping[str, str] | None = None, namespace: str = "/",
