@@ -160,8 +160,7 @@ class AlignmentNode(Node):
     def _publish(self, outs: list[AlignmentOutput]) -> None:
         """Every output topic for each aligner output, the estimates first (built and sent
         before the rest is built)."""
-        now = self.get_clock().now()
-        now_s = now.nanoseconds * 1e-9
+        now_s = self.get_clock().now().nanoseconds * 1e-9
         pubs = self._output_pubs
         for out in outs:
             est = self.builder.estimates(out)
@@ -178,7 +177,7 @@ class AlignmentNode(Node):
                     self._mounting_pubs[field](msg)
             if self._weights_pub is not None and out.model_weights:
                 self._weights_pub(model_weights_msg(out))
-            self.diagnostics.update(st, now)
+            self.diagnostics.update(st)
             self._status_key = (out.state, out.reason)
         for name, shadow_outs in self.aligner.take_shadow_outputs().items():
             for out in shadow_outs:

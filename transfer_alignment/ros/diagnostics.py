@@ -251,11 +251,10 @@ class DiagnosticsPublisher:
         self._updated = node.get_clock().now()
         self._timer = node.create_timer(period_s, self.publish_array)
 
-    def update(self, st: DiagnosticStatus, now=None) -> None:
-        """Publish ``st`` on the status topic; it is the array's content from now on (``now``:
-        the node clock's time, if the caller has it already)."""
+    def update(self, st: DiagnosticStatus) -> None:
+        """Publish ``st`` on the status topic; it is the array's content from now on."""
         self.latest = st
-        self._updated = self._node.get_clock().now() if now is None else now
+        self._updated = self._node.get_clock().now()
         self._publish_status(st)
 
     def current(self) -> DiagnosticStatus:
