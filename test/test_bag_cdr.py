@@ -218,6 +218,27 @@ def test_fast_nav_sat_fix_decoding_equals_rosbags(stamp, frame, status, service,
     _decoded_equal(_fix(stamp, frame, status, service, v, cov_type), "sensor_msgs/msg/NavSatFix")
 
 
+@SETTINGS
+@given(st.lists(st.tuples(STAMPS, st.integers(-2, 2), st.integers(0, 15),
+                          st.lists(FLOATS | st.sampled_from([0.0, -0.0]), min_size=12,
+                                   max_size=12), st.integers(0, 3)), min_size=1, max_size=6),
+       TEXT, st.booleans())
+def test_bulk_fix_decoding_equals_decoding_one_by_one(items, frame, constant_covariance):
+    """A batch of NavSatFix of one frame id: status, service, position, covariance (constant
+    over the batch or not) and its type per message."""
+    if constant_covariance:
+        c0 = items[0][3][3:]
+        items = [(stamp, status, service, v[:3] + c0, kind)
+                 for stamp, status, service, v, kind in items]
+    msgs = [_fix(stamp, frame, status, service, v, kind)
+            for stamp, status, service, v, kind in items]
+    _bulk_equals_one_by_one(msgs, "sensor_msgs/msg/NavSatFix")
+    raws = [serialize_message(m) for m in msgs]
+    other = serialize_message(_fix(items[0][0], frame + "x", 0, 1, [0.5] * 12, 0))
+    assert cdr.nav_sat_fix_many(raws + [other]) is None
+    assert cdr.nav_sat_fix_many(raws + [raws[0] + b"\x00"]) is None
+
+
 def test_big_endian_cdr_goes_to_rosbags():
     ts = io.typestore()
     Imu_, Header, Time_ = (ts.types[n] for n in ("sensor_msgs/msg/Imu", "std_msgs/msg/Header",
@@ -279,6 +300,37 @@ def test_diagnostics_encoding_round_trips(status, stamp, frame, statuses):
     arr.header.stamp, arr.header.frame_id = stamp, frame
     raw = cdr.encoder("diagnostic_msgs/msg/DiagnosticArray")(arr)
     assert deserialize_message(raw, DiagnosticArray) == arr
+
+
+@SETTINGS
+@given(STATUS, STAMPS, st.lists(st.tuples(TEXT | st.text(max_size=1100), TEXT | st.sampled_from(
+    ["a" * 1023, "b" * 1024, "\u00e9" * 600, "%s", ""])), max_size=8))
+def test_a_status_made_of_texts_encodes_as_its_key_values(status, stamp, kvs):
+    """cdr.DiagnosticStatus.from_texts (values packed by slices; long texts one by one)
+    against the same status with its KeyValue list: the same bytes alone and in an array
+    (after a status ending anywhere modulo 4), and the KeyValues it gives when read."""
+    keys, texts = tuple(k for k, _ in kvs), [v for _, v in kvs]
+    level = status.level
+    made = cdr.DiagnosticStatus.from_texts(level, status.name, status.message,
+                                           status.hardware_id, keys, texts)
+    listed = cdr.DiagnosticStatus(level, status.name, status.message, status.hardware_id,
+                                  [cdr.KeyValue(k, v) for k, v in kvs])
+    reference = DiagnosticStatus(level=level, name=status.name, message=status.message,
+                                 hardware_id=status.hardware_id,
+                                 values=[KeyValue(key=k, value=v) for k, v in kvs])
+    raw = cdr.encode_diagnostic_status(made)
+    assert raw == cdr.encode_diagnostic_status(listed) == cdr.encode_diagnostic_status(reference)
+    assert deserialize_message(raw, DiagnosticStatus) == reference
+    arr = cdr.DiagnosticArray(cdr.Header(cdr.Time(stamp.sec, stamp.nanosec)), [status, made])
+    raw = cdr.encode_diagnostic_array(arr)
+    want = DiagnosticArray(status=[status, reference])
+    want.header.stamp = stamp
+    assert deserialize_message(raw, DiagnosticArray) == want
+    assert [(kv.key, kv.value) for kv in made.values] == kvs
+    assert cdr.encode_diagnostic_status(made) == cdr.encode_diagnostic_status(listed)
+    made.values = made.values[:1]
+    assert deserialize_message(cdr.encode_diagnostic_status(made), DiagnosticStatus).values \
+        == reference.values[:1]
 
 
 def test_other_types_are_left_to_rclpy():
@@ -362,3 +414,45 @@ def test_the_multi_array_encoder_is_rclpy_s_layout_with_zero_padding(labels, n):
     assert deserialize_message(raw, Float64MultiArray) == msg
     assert len(raw) == len(serialize_message(msg))
     assert raw == cdr.encoder("std_msgs/msg/Float64MultiArray")(msg)
+
+
+def test_the_recorded_schemas_are_the_typestore_s(tmp_path):
+    """bag/schemas.py against rosbags' Jazzy typestore: the same definitions and hashes, the
+    module's text as its generator writes it, and BagWriter's connection of an output type
+    (from the table) equal to the typestore's."""
+    from pathlib import Path
+
+    from transfer_alignment.bag import schemas
+
+    ts = io.typestore()
+    assert schemas.SCHEMAS == schemas.generate(ts)
+    text = Path(schemas.__file__).read_text()
+    assert text.endswith(schemas._MARK + schemas.source(schemas.SCHEMAS))
+    with io.BagWriter(tmp_path / "bag") as bag:
+        for msgtype in schemas.TYPES:
+            conn = bag.add_topic("/" + msgtype.replace("/", "_"), msgtype)
+            msgdef, _ = ts.generate_msgdef(msgtype, ros_version=2)
+            assert (conn.msgdef.data, conn.digest) == (msgdef, ts.hash_rihs01(msgtype))
+            assert conn.msgdef.format.name == "MSG"
+        with pytest.raises(io.BagError, match="not a ROS 2 Jazzy type"):
+            bag.add_topic("/x", "nope_msgs/msg/Nothing")
+
+
+@pytest.mark.parametrize("weights", [{"full15": 0.75, "full21": 0.25}, {"a": 1}, {}])
+def test_the_model_weights_message_encodes_as_rclpy_s(weights):
+    """outputs.model_weights_msg (bag/messages.py's objects) against the rclpy message of the
+    same weights: the same bytes, which rclpy decodes to that message."""
+    from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+    from transfer_alignment.ros.outputs import model_weights_msg
+
+    class Out:
+        model_weights = weights
+
+    msg = Float64MultiArray()
+    n = len(weights)
+    msg.layout.dim = [MultiArrayDimension(label=",".join(weights), size=n, stride=n)]
+    msg.data = [float(w) for w in weights.values()]
+    raw = cdr.encoder("std_msgs/msg/Float64MultiArray")(model_weights_msg(Out()))
+    assert raw == cdr.encode_float64_multi_array(msg)
+    assert deserialize_message(raw, Float64MultiArray) == msg

@@ -23,6 +23,8 @@ master/odometry or master/fix gets a BagError listing its topics and how to rema
 """
 from __future__ import annotations
 
+import functools
+import gc
 import math
 import sys
 import time
@@ -122,49 +124,47 @@ def decoded_messages(reader, types: Mapping[str, str], source) -> Iterator[tuple
     """``(bag topic, log time ns, message)`` of the topics ``types`` ({bag topic: msgtype}) of
     an open reader in log-time order.  IMU messages are decoded and checked a batch at a time
     (cdr.imu_columns, ros/imu_fields.py): each one that passes ``convert.check_imu``
-    comes as its ``ImuFields``, the others as messages; odometry is decoded in bulk
-    (cdr.BULK), anything else one by one (cdr.decoder).  BagError naming the first corrupt
-    message (of bag ``source``); the messages before it are delivered."""
+    comes as its ``ImuFields``, the others as messages; odometry and fixes are decoded in
+    bulk (cdr.BULK), from an indexed mcap chunk without cutting their payloads out first
+    (io.message_columns), anything else one by one (cdr.decoder).  BagError naming the first
+    corrupt message (of bag ``source``); the messages before it are delivered."""
     from transfer_alignment.ros.imu_fields import imu_fields_many
 
     from . import cdr
 
-    ts = io.typestore()
+    ts = io.LazyTypestore()
     one = {topic: cdr.decoder(msgtype, ts) for topic, msgtype in types.items()}
-    bulk = {topic: cdr.BULK[msgtype] for topic, msgtype in types.items() if msgtype in cdr.BULK}
-    imus = [topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"]
+    bulk = {topic: cdr.BULK.get(msgtype) for topic, msgtype in types.items()}
+    imus = {topic for topic, msgtype in types.items() if msgtype == "sensor_msgs/msg/Imu"}
     n = 0
-    for batch in io.message_batches(reader, list(types)):
-        decoded = {}
-        for topic in imus:
-            raws = [raw for t, _, raw in batch if t == topic]
+    for batch in io.message_columns(reader, list(types)):
+        # Per topic, its messages in order: decoded ones, or payloads (bytes) to decode below.
+        streams = {}
+        for topic in set(batch.topics):
+            got = None
             try:
-                columns = cdr.imu_columns(raws) if raws else None
-                if columns is not None:
-                    decoded[topic] = iter(imu_fields_many(*columns))
+                rows = batch.rows(topic)
+                if rows is not None and topic in imus:
+                    columns = cdr.imu_columns(rows)
+                    if columns is not None:
+                        got = imu_fields_many(*columns)
+                        if None in got:     # refused by the fast test: checked whole
+                            got = [f if f is not None else raw
+                                   for f, raw in zip(got, batch.payloads(topic))]
+                elif rows is not None and bulk[topic] is not None:
+                    got = bulk[topic](rows)
             except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
-                pass
-        for topic, many in bulk.items():
-            raws = [raw for t, _, raw in batch if t == topic]
-            try:
-                msgs = many(raws) if raws else None
-            except Exception:  # noqa: BLE001 - decoded one by one below, naming the culprit
-                msgs = None
-            if msgs is not None:
-                decoded[topic] = iter(msgs)
-        for topic, log_ns, raw in batch:
+                got = None
+            streams[topic] = iter(batch.payloads(topic) if got is None else got)
+        for topic, log_ns in zip(batch.topics, batch.log_ns):
             n += 1
-            it = decoded.get(topic)
-            if it is not None:
-                msg = next(it)
-                if msg is not None:
-                    yield topic, log_ns, msg
-                    continue
-            try:
-                msg = one[topic](raw)
-            except Exception as err:  # noqa: BLE001 - a corrupt message payload
-                raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) is "
-                               f"corrupt ({io.describe(err)})") from None
+            msg = next(streams[topic])
+            if type(msg) is bytes:
+                try:
+                    msg = one[topic](msg)
+                except Exception as err:  # noqa: BLE001 - a corrupt message payload
+                    raise BagError(f"{source}: message {n} ({topic}, log time {log_ns} ns) "
+                                   f"is corrupt ({io.describe(err)})") from None
             yield topic, log_ns, msg
 
 
@@ -243,6 +243,31 @@ class AlignBagResult:
         return self.span_s / self.elapsed_s if self.elapsed_s > 0 else math.inf
 
 
+def _collecting_rarely(run):
+    """``run`` with the objects alive before it frozen out of the garbage collector
+    (gc.freeze: the modules, numba's and scipy's internals) and the youngest generation
+    collected every :data:`GC_THRESHOLD` allocations instead of 700; both restored after.
+    align-bag makes a few short-lived objects per message, which made the collector's passes
+    8-15 % of its CPU time (834 s flight)."""
+    @functools.wraps(run)
+    def wrapped(*args, **kwargs):
+        threshold = gc.get_threshold()
+        gc.freeze()
+        gc.set_threshold(GC_THRESHOLD, *threshold[1:])
+        try:
+            return run(*args, **kwargs)
+        finally:
+            gc.set_threshold(*threshold)
+            gc.unfreeze()
+
+    return wrapped
+
+
+#: Allocations between two collections of the youngest generation during align-bag.
+GC_THRESHOLD = 10_000
+
+
+@_collecting_rarely
 def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, Any] | None = None,
               node_params: Mapping[str, Any] | None = None,
               remap: Mapping[str, str] | None = None, namespace: str = "/",
@@ -322,19 +347,19 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                     msgs = builder.build(out, intake.origin, intake.values(out.t))
                     st = msgs.misalignment.header.stamp
                     log_ns = st.sec * NS_PER_S + st.nanosec
-                    for (name, conn, encode) in conns:
-                        bag.write_raw(conn, log_ns, encode(getattr(msgs, name)))
+                    items = [(conn, encode(getattr(msgs, name))) for name, conn, encode in conns]
                     if next_diag_ns is None or log_ns >= next_diag_ns:
                         arr = cdr.DiagnosticArray(cdr.Header(cdr.Time(st.sec, st.nanosec)),
                                                   [msgs.status])
-                        bag.write_raw(diag_conn, log_ns, cdr.encode_diagnostic_array(arr))
+                        items.append((diag_conn, cdr.encode_diagnostic_array(arr)))
                         next_diag_ns = log_ns + diag_period_ns
                     mounting = builder.mounting(out) if mounting_conns else None
                     if mounting is not None:
-                        for (conn, encode), msg in zip(mounting_conns, mounting):
-                            bag.write_raw(conn, log_ns, encode(msg))
+                        items += [(conn, encode(msg))
+                                  for (conn, encode), msg in zip(mounting_conns, mounting)]
                     if weights_conn is not None and out.model_weights:
-                        bag.write_raw(weights_conn, log_ns, encode_weights(model_weights_msg(out)))
+                        items.append((weights_conn, encode_weights(model_weights_msg(out))))
+                    bag.write_many(log_ns, items)
                     kept.add(out)
                     if outputs is not None:
                         outputs.append(out)
@@ -343,8 +368,8 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
                         est = builder.estimates(out)
                         st = est.misalignment.header.stamp
                         log_ns = st.sec * NS_PER_S + st.nanosec
-                        for field, conn, encode in shadow_conns[name]:
-                            bag.write_raw(conn, log_ns, encode(getattr(est, field)))
+                        bag.write_many(log_ns, [(conn, encode(getattr(est, field)))
+                                                for field, conn, encode in shadow_conns[name]])
                     for out in outs_of:
                         shadow_kept[name].add(out)
                     if shadow_outputs is not None:

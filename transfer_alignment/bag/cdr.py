@@ -28,6 +28,12 @@ from typing import Callable, Iterator
 
 import numpy as np
 
+from .messages import (MESSAGE_CLASSES, DiagnosticArray, DiagnosticStatus, Float64,  # noqa: F401
+                       Header, Imu, KeyValue, NavSatFix, NavSatStatus, Odometry, Pose,
+                       PoseWithCovariance, Quaternion, Time, Twist, TwistWithCovariance,
+                       Vector3, Vector3Stamped)
+
+
 _U32 = struct.Struct("<I")
 _STAMP_LEN = struct.Struct("<iII")      # sec, nanosec, frame_id length
 _IMU = struct.Struct("<37d")            # orientation 4, cov 9, rate 3, cov 9, accel 3, cov 9
@@ -36,204 +42,6 @@ _I8 = struct.Struct("<b")
 _U16 = struct.Struct("<H")
 _FIX = struct.Struct("<12dB")           # lat, lon, alt, cov 9, covariance type
 _CDR_LE = b"\x00\x01"
-
-
-# ---------------------------------------------------------------------------- message objects
-# Slotted objects with the field names, keyword constructors and defaults of the rclpy messages
-# (an unset field is built as rclpy builds it): what the decoders return and what align-bag's
-# output builder fills for the encoders.
-_ZERO9 = (0.0,) * 9
-_ZERO36 = (0.0,) * 36
-
-
-class Time:
-    __slots__ = ("sec", "nanosec")
-
-    def __init__(self, sec: int = 0, nanosec: int = 0):
-        self.sec = sec
-        self.nanosec = nanosec
-
-
-class Header:
-    __slots__ = ("stamp", "frame_id")
-
-    def __init__(self, stamp: Time | None = None, frame_id: str = ""):
-        self.stamp = Time() if stamp is None else stamp
-        self.frame_id = frame_id
-
-
-class Vector3:
-    """geometry_msgs/Vector3 (and Point: the same fields)."""
-
-    __slots__ = ("x", "y", "z")
-
-    def __init__(self, x: float = 0.0, y: float = 0.0, z: float = 0.0):
-        self.x = x
-        self.y = y
-        self.z = z
-
-
-class Quaternion:
-    __slots__ = ("x", "y", "z", "w")
-
-    def __init__(self, x: float = 0.0, y: float = 0.0, z: float = 0.0, w: float = 1.0):
-        self.x = x
-        self.y = y
-        self.z = z
-        self.w = w
-
-
-class Imu:
-    """sensor_msgs/Imu."""
-
-    __slots__ = ("header", "orientation", "orientation_covariance", "angular_velocity",
-                 "angular_velocity_covariance", "linear_acceleration",
-                 "linear_acceleration_covariance")
-
-    def __init__(self, header: Header | None = None, orientation: Quaternion | None = None,
-                 orientation_covariance=_ZERO9, angular_velocity: Vector3 | None = None,
-                 angular_velocity_covariance=_ZERO9, linear_acceleration: Vector3 | None = None,
-                 linear_acceleration_covariance=_ZERO9):
-        self.header = Header() if header is None else header
-        self.orientation = Quaternion() if orientation is None else orientation
-        self.orientation_covariance = orientation_covariance
-        self.angular_velocity = Vector3() if angular_velocity is None else angular_velocity
-        self.angular_velocity_covariance = angular_velocity_covariance
-        self.linear_acceleration = (Vector3() if linear_acceleration is None
-                                    else linear_acceleration)
-        self.linear_acceleration_covariance = linear_acceleration_covariance
-
-
-class Pose:
-    __slots__ = ("position", "orientation")
-
-    def __init__(self, position: Vector3 | None = None, orientation: Quaternion | None = None):
-        self.position = Vector3() if position is None else position
-        self.orientation = Quaternion() if orientation is None else orientation
-
-
-class Twist:
-    __slots__ = ("linear", "angular")
-
-    def __init__(self, linear: Vector3 | None = None, angular: Vector3 | None = None):
-        self.linear = Vector3() if linear is None else linear
-        self.angular = Vector3() if angular is None else angular
-
-
-class PoseWithCovariance:
-    __slots__ = ("pose", "covariance")
-
-    def __init__(self, pose: Pose | None = None, covariance=_ZERO36):
-        self.pose = Pose() if pose is None else pose
-        self.covariance = covariance
-
-
-class TwistWithCovariance:
-    __slots__ = ("twist", "covariance")
-
-    def __init__(self, twist: Twist | None = None, covariance=_ZERO36):
-        self.twist = Twist() if twist is None else twist
-        self.covariance = covariance
-
-
-class Odometry:
-    """nav_msgs/Odometry."""
-
-    __slots__ = ("header", "child_frame_id", "pose", "twist")
-
-    def __init__(self, header: Header | None = None, child_frame_id: str = "",
-                 pose: PoseWithCovariance | None = None,
-                 twist: TwistWithCovariance | None = None):
-        self.header = Header() if header is None else header
-        self.child_frame_id = child_frame_id
-        self.pose = PoseWithCovariance() if pose is None else pose
-        self.twist = TwistWithCovariance() if twist is None else twist
-
-
-class NavSatStatus:
-    __slots__ = ("status", "service")
-
-    def __init__(self, status: int = -2, service: int = 0):   # -2: STATUS_UNKNOWN
-        self.status = status
-        self.service = service
-
-
-class NavSatFix:
-    """sensor_msgs/NavSatFix."""
-
-    __slots__ = ("header", "status", "latitude", "longitude", "altitude", "position_covariance",
-                 "position_covariance_type")
-
-    def __init__(self, header: Header | None = None, status: NavSatStatus | None = None,
-                 latitude: float = 0.0, longitude: float = 0.0, altitude: float = 0.0,
-                 position_covariance=_ZERO9, position_covariance_type: int = 0):
-        self.header = Header() if header is None else header
-        self.status = NavSatStatus() if status is None else status
-        self.latitude = latitude
-        self.longitude = longitude
-        self.altitude = altitude
-        self.position_covariance = position_covariance
-        self.position_covariance_type = position_covariance_type
-
-
-class Vector3Stamped:
-    """geometry_msgs/Vector3Stamped."""
-
-    __slots__ = ("header", "vector")
-
-    def __init__(self, header: Header | None = None, vector: Vector3 | None = None):
-        self.header = Header() if header is None else header
-        self.vector = Vector3() if vector is None else vector
-
-
-class Float64:
-    """std_msgs/Float64."""
-
-    __slots__ = ("data",)
-
-    def __init__(self, data: float = 0.0):
-        self.data = data
-
-
-class KeyValue:
-    """diagnostic_msgs/KeyValue."""
-
-    __slots__ = ("key", "value")
-
-    def __init__(self, key: str = "", value: str = ""):
-        self.key = key
-        self.value = value
-
-
-class DiagnosticStatus:
-    """diagnostic_msgs/DiagnosticStatus (``level`` a byte, as rclpy's)."""
-
-    __slots__ = ("level", "name", "message", "hardware_id", "values")
-
-    def __init__(self, level: bytes = b"\x00", name: str = "", message: str = "",
-                 hardware_id: str = "", values: list | None = None):
-        self.level = level
-        self.name = name
-        self.message = message
-        self.hardware_id = hardware_id
-        self.values = [] if values is None else values
-
-
-class DiagnosticArray:
-    """diagnostic_msgs/DiagnosticArray."""
-
-    __slots__ = ("header", "status")
-
-    def __init__(self, header: Header | None = None, status: list | None = None):
-        self.header = Header() if header is None else header
-        self.status = [] if status is None else status
-
-
-#: The output message classes by their names in ros/convert.MessageTypes.
-MESSAGE_CLASSES: dict[str, type] = {
-    "Vector3Stamped": Vector3Stamped, "Float64": Float64, "Odometry": Odometry,
-    "NavSatFix": NavSatFix, "DiagnosticStatus": DiagnosticStatus, "KeyValue": KeyValue,
-}
 
 
 # ---------------------------------------------------------------------------- decoding
@@ -285,18 +93,31 @@ def nav_sat_fix(raw: bytes) -> NavSatFix:
     return NavSatFix(header, status, d[0], d[1], d[2], d[3:12], d[12])
 
 
-def _rows(raws: list[bytes], start: int, size: int):
-    """The equal-length payloads ``raws`` as a (N, length) uint8 array when their bytes before
-    ``start`` agree apart from the stamp (encapsulation, frame ids) and each is ``start +
-    size`` long; None otherwise."""
-    length = start + size
-    if any(len(r) != length for r in raws):
+def _stacked(raws) -> np.ndarray | None:
+    """Payloads as the rows of an (N, length) uint8 array: ``raws`` itself when it is one, the
+    list of bytes ``raws`` joined when they are of one length; None otherwise."""
+    if isinstance(raws, np.ndarray):
+        return raws
+    if any(len(r) != len(raws[0]) for r in raws):
         return None
-    a = np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), length)
+    return np.frombuffer(b"".join(raws), dtype=np.uint8).reshape(len(raws), len(raws[0]))
+
+
+def _rows(a: np.ndarray, start: int, size: int):
+    """The payload rows ``a`` when their bytes before ``start`` agree apart from the stamp
+    (encapsulation, frame ids) and each is ``start + size`` long; None otherwise."""
+    if a.shape[1] != start + size:
+        return None
     head = a[:, :start]
     if not ((head[:, :4] == head[0, :4]).all() and (head[:, 12:] == head[0, 12:]).all()):
         return None
     return a
+
+
+def _first(a: np.ndarray) -> bytes | None:
+    """The first payload of the rows ``a`` if it is little-endian CDR."""
+    first = a[0].tobytes()
+    return first if first[:2] == _CDR_LE else None
 
 
 def _block(d: np.ndarray, lo: int, hi: int) -> list:
@@ -314,18 +135,20 @@ def _stamps(a: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return st[:, :4].view("<i4")[:, 0], st[:, 4:].view("<u4")[:, 0]
 
 
-def imu_columns(raws: list[bytes]) -> tuple | None:
-    """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id) as
-    columns, for ros/imu_fields.imu_fields_many: (frame id, sec, nanosec (integer arrays), the
-    37 doubles of each message (N, 37), (the rate covariances, the specific-force
-    covariances): a tuple per message, the same tuple for the whole batch when its bits do
-    not change); None for payloads that differ in layout (decode those one by one)."""
-    first = raws[0]
-    if first[:2] != _CDR_LE:
+def imu_columns(raws) -> tuple | None:
+    """Little-endian CDR sensor_msgs/msg/Imu payloads of one layout (the same frame id; a
+    list of bytes or the rows of a uint8 array) as columns, for
+    ros/imu_fields.imu_fields_many: (frame id, sec, nanosec (integer arrays), the 37 doubles
+    of each message (N, 37), (the rate covariances, the specific-force covariances): a tuple
+    per message, the same tuple for the whole batch when its bits do not change); None for
+    payloads that differ in layout (decode those one by one)."""
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
         return None
     end = 16 + _STAMP_LEN.unpack_from(first, 4)[2]
     start = end + -(end - 4) % 8
-    a = _rows(raws, start, _IMU.size)
+    a = _rows(a, start, _IMU.size)
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
@@ -336,15 +159,17 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
     """:func:`odometry` of little-endian CDR payloads of one layout decoded together: one
     numpy view instead of an unpack per message, the covariances of the whole batch shared
     when they do not change, the objects built as they are consumed (alive all at once they
-    cost more in allocation and garbage collection than the unpacking saves); None for
-    payloads that differ in layout (decode those one by one)."""
-    first = raws[0]
-    if first[:2] != _CDR_LE:
+    cost more in allocation and garbage collection than the unpacking saves); ``raws``: a
+    list of bytes or the rows of a uint8 array; None for payloads that differ in layout
+    (decode those one by one)."""
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
         return None
     header, pos = _header(first)
     child, pos = _string(first, pos)
     start = pos + -(pos - 4) % 8
-    a = _rows(raws, start, _ODOM.size)
+    a = _rows(a, start, _ODOM.size)
     if a is None:
         return None
     d = np.ascontiguousarray(a[:, start:]).view("<f8")
@@ -359,9 +184,38 @@ def odometry_many(raws: list[bytes]) -> Iterator[Odometry] | None:
             for s, ns, r, pc, tc in zip(secs, nsecs, v, _block(d, 7, 43), _block(d, 49, 85)))
 
 
+def nav_sat_fix_many(raws: list[bytes]) -> Iterator[NavSatFix] | None:
+    """:func:`nav_sat_fix` of little-endian CDR payloads of one layout decoded together, as
+    :func:`odometry_many`; None for payloads that differ in layout."""
+    a = _stacked(raws)
+    first = None if a is None else _first(a)
+    if first is None:
+        return None
+    header, pos = _header(first)
+    service = pos + 1 + -(pos + 1 - 4) % 2
+    doubles = service + 2 + -(service + 2 - 4) % 8
+    a = _rows(a, pos, doubles - pos + _FIX.size)
+    if a is None:
+        return None
+    rest = a[:, pos:]
+    status = rest[:, 0].view(np.int8).tolist()
+    k = service - pos
+    services = np.ascontiguousarray(rest[:, k:k + 2]).view("<u2")[:, 0].tolist()
+    k = doubles - pos
+    d = np.ascontiguousarray(rest[:, k:k + 96]).view("<f8")
+    kinds = rest[:, k + 96].tolist()
+    secs, nsecs = (x.tolist() for x in _stamps(a))
+    v = d[:, :3].tolist()
+    frame = header.frame_id
+    return (NavSatFix(Header(Time(s, ns), frame), NavSatStatus(st, sv), r[0], r[1], r[2], c, kind)
+            for s, ns, st, sv, r, c, kind in zip(secs, nsecs, status, services, v,
+                                                   _block(d, 3, 12), kinds))
+
+
 #: Bulk decoders of the input types whose payloads repeat one layout.
 BULK: dict[str, Callable[[list], Iterator | None]] = {
     "nav_msgs/msg/Odometry": odometry_many,
+    "sensor_msgs/msg/NavSatFix": nav_sat_fix_many,
 }
 
 
@@ -532,19 +386,58 @@ def encode_nav_sat_fix(m) -> bytes:
 def _put_status(buf: bytearray, m) -> None:
     level = m.level
     buf += level if isinstance(level, bytes) else bytes((level,))
-    _put_string(buf, m.name)
-    _put_string(buf, m.message)
-    _put_string(buf, m.hardware_id)
-    values = m.values
     _pad(buf, 4)
+    known = _PIECES.get
+    buf += b"".join([known(s) or _string_piece(s) for s in (m.name, m.message, m.hardware_id)])
+    if type(m) is DiagnosticStatus and m._texts is not None:
+        block = _texts_block(m._keys, m._texts)
+        if block is not None:
+            buf += block
+            return
+    values = m.values
     buf += _U32.pack(len(values))
     if not values:
         return
     # key, value, key, ...: each string with its NUL and the padding to the next one's length.
-    known = _PIECES.get
     joined = b"".join([known(s) or _string_piece(s) for kv in values for s in (kv.key, kv.value)])
     n = len(values[-1].value.encode()) + 1
     buf += joined[:len(joined) - (-n % 4)]     # no padding after the last string
+
+
+#: A CDR string's length word (the length with its NUL) and the NUL and padding after it, by
+#: the string's length in bytes (below _STRING_TABLE).
+_STRING_TABLE = 1024
+_LENGTH_WORDS = [_U32.pack(n + 1) for n in range(_STRING_TABLE)]
+_STRING_ENDS = [_NUL_PAD[(n + 1) % 4] for n in range(_STRING_TABLE)]
+#: The string pieces of a status's keys (:func:`_string_piece`), by its keys; cleared when it
+#: reaches _CACHE_MAX entries.
+_KEY_PIECES: dict[tuple[str, ...], list[bytes]] = {}
+
+
+def _texts_block(keys: tuple[str, ...], texts: list[str]) -> bytes | None:
+    """The key/values of a status (count, then key, value, key, ...) from its ``keys`` and
+    value ``texts``, no padding after the last string, assembled by slices rather than per
+    string; None for no values or a text of :data:`_STRING_TABLE` bytes or more (encoded one
+    by one instead).  Expects a 4-aligned start."""
+    n = len(texts)
+    if not n:
+        return None
+    data = list(map(str.encode, texts))
+    lens = list(map(len, data))
+    if max(lens) >= _STRING_TABLE:
+        return None
+    pieces = _KEY_PIECES.get(keys)
+    if pieces is None:
+        if len(_KEY_PIECES) >= _CACHE_MAX:
+            _KEY_PIECES.clear()
+        pieces = _KEY_PIECES[keys] = [_string_piece(k) for k in keys]
+    parts: list = [None] * (4 * n)
+    parts[0::4] = pieces
+    parts[1::4] = map(_LENGTH_WORDS.__getitem__, lens)
+    parts[2::4] = data
+    parts[3::4] = map(_STRING_ENDS.__getitem__, lens)
+    parts[-1] = b"\x00"        # no padding after the last string
+    return _U32.pack(n) + b"".join(parts)
 
 
 def encode_diagnostic_status(m) -> bytes:

@@ -5,10 +5,13 @@
   :class:`BagError` whose message says what is wrong in one line.
 - :func:`messages` yields ``(topic, log time ns, raw CDR bytes)`` in log-time order and turns a
   failure in the middle of the storage into a BagError naming how far it got;
-  :func:`message_batches` yields the same in lists (an mcap chunk at a time) for bulk decoding.
+  :func:`message_batches` yields the same in lists (an mcap chunk at a time) for bulk decoding,
+  :func:`message_columns` as bag/mcap.py's MessageBatch (an indexed chunk's payloads left in
+  the chunk until asked for).
 - :class:`BagWriter` writes rclpy messages (``rclpy.serialization.serialize_message``) or raw
-  CDR bytes; connection types come from the Jazzy typestore, so the type hashes in the
-  metadata are those rclpy computes; into mcap it writes the chunks' message records itself
+  CDR bytes; connection types come from the Jazzy typestore (the output types' from
+  bag/schemas.py, generated from it), so the type hashes in the metadata are those rclpy
+  computes; into mcap it writes the chunks' message records itself
   (the bytes rosbags writes, in a third of its time).  mcap chunks are zstd-compressed
   (transparent to every rosbag2 reader); sqlite3 is stored plain.  :meth:`BagWriter.close`
   always writes the index and ``metadata.yaml``, so whatever was written before an error or a
@@ -25,6 +28,9 @@ from contextlib import contextmanager
 from pathlib import Path
 from typing import Iterator, Sequence
 
+from . import mcap
+from .schemas import SCHEMAS, typestore
+
 #: Storage plugins of the writer, by their rosbag2 names.
 STORAGES = ("mcap", "sqlite3")
 
@@ -33,17 +39,12 @@ class BagError(Exception):
     """A bag cannot be read or written; the message is one line for the user."""
 
 
-def typestore():
-    """The rosbags typestore of ROS 2 Jazzy (pinned: ``Stores.LATEST`` is a later release)."""
-    global _TYPESTORE
-    if _TYPESTORE is None:
-        from rosbags.typesys import Stores, get_typestore
+class LazyTypestore:
+    """:func:`typestore`'s ``deserialize_cdr``, the typestore loaded at the first call (for a
+    fallback decoder that most runs never call: loading it is 0.1-0.2 s)."""
 
-        _TYPESTORE = get_typestore(Stores.ROS2_JAZZY)
-    return _TYPESTORE
-
-
-_TYPESTORE = None
+    def deserialize_cdr(self, raw: bytes, msgtype: str):
+        return typestore().deserialize_cdr(raw, msgtype)
 
 
 # ---------------------------------------------------------------------------- names
@@ -134,13 +135,23 @@ def message_batches(reader, topics: Sequence[str] | None = None, start_ns: int |
     """The messages of :func:`messages` in lists (an mcap chunk's, or :data:`BATCH` at a time),
     for decoding in bulk; BagError if the storage fails on the way (the batches before are
     delivered)."""
+    for batch in message_columns(reader, topics, start_ns, stop_ns):
+        yield batch.items()
+
+
+def message_columns(reader, topics: Sequence[str] | None = None, start_ns: int | None = None,
+                    stop_ns: int | None = None) -> Iterator[mcap.MessageBatch]:
+    """The batches of :func:`message_batches` as :class:`mcap.MessageBatch` (an indexed mcap
+    chunk's payloads cut only when asked for); BagError if the storage fails on the way (the
+    batches before are delivered)."""
     conns = [c for c in reader.connections if topics is None or c.topic in topics]
     if not conns:
         return
-    it = _mcap_messages(reader, {c.topic for c in conns}, start_ns, stop_ns)
+    it = mcap.chunk_batches(reader, {c.topic for c in conns}, start_ns, stop_ns)
     if it is None:
-        it = _batched((c.topic, log_ns, raw) for c, log_ns, raw in
-                      reader.messages(connections=conns, start=start_ns, stop=stop_ns))
+        it = map(mcap.MessageBatch.of_items, _batched(
+            (c.topic, log_ns, raw) for c, log_ns, raw in
+            reader.messages(connections=conns, start=start_ns, stop=stop_ns)))
     n = 0
     while True:
         try:
@@ -170,67 +181,6 @@ def _batched(items: Iterator) -> Iterator[list]:
         raise
     if batch:
         yield batch
-
-
-_MCAP_RECORD = struct.Struct("<BQ")     # opcode, length
-_MCAP_MESSAGE = struct.Struct("<HIQQ")  # channel id, sequence, log time, publish time
-_MCAP_CRC = struct.Struct("<I")
-
-
-def _mcap_messages(reader, topics: set[str], start_ns: int | None, stop_ns: int | None):
-    """The messages of a single-file, chunk-indexed mcap bag straight from its chunks, a list
-    per chunk (about 1 us per message instead of rosbags' 5), in the same order as rosbags'
-    reader: by log time, ties in file order.  None (use rosbags) for any other layout, or
-    chunks that overlap in time.  Relies on the chunk index rosbags' McapReader keeps
-    (rosbags 0.11)."""
-    from rosbags.rosbag2.storage_mcap import McapReader, decompress
-
-    storage = getattr(reader, "storage", None)
-    files = [storage] if isinstance(storage, McapReader) else getattr(storage, "storages", [])
-    if (len(files) != 1 or not isinstance(files[0], McapReader)
-            or getattr(storage.metadata, "compression_mode", None)):
-        return None
-    mcap = files[0]
-    chunks = sorted(mcap.chunks, key=lambda c: (c.message_start_time, c.chunk_start_offset))
-    if not chunks or any(b.message_start_time < a.message_end_time or (
-            b.message_start_time == a.message_end_time
-            and b.chunk_start_offset < a.chunk_start_offset) for a, b in zip(chunks, chunks[1:])):
-        return None
-    channels = {c.id: c.topic for c in mcap.connections if c.topic in topics}
-    lo = -1 if start_ns is None else start_ns
-    hi = 2 ** 64 if stop_ns is None else stop_ns
-    chunks = [c for c in chunks if c.message_end_time >= lo and c.message_start_time < hi
-              and any(c.channel_count.get(i, 0) for i in channels)]
-
-    def generate():
-        bio = mcap.bio
-        for chunk in chunks:
-            bio.seek(chunk.chunk_start_offset + 9 + 24)
-            (crc,) = _MCAP_CRC.unpack(bio.read(4))
-            bio.seek(chunk.chunk_start_offset + 9 + 40 + len(chunk.compression))
-            raw = decompress(bio.read(chunk.compressed_size), chunk.compression,
-                             chunk.uncompressed_size, crc)
-            found = []
-            pos, end = 0, len(raw)
-            while pos < end:
-                op, size = _MCAP_RECORD.unpack_from(raw, pos)
-                body = pos + 9
-                pos = body + size
-                if op == 0x05:
-                    cid, _, log_ns, _ = _MCAP_MESSAGE.unpack_from(raw, body)
-                    if cid in channels and lo <= log_ns < hi:
-                        found.append((channels[cid], log_ns, raw[body + 22:pos]))
-            if pos != end:
-                raise BagError(f"chunk at offset {chunk.chunk_start_offset} is truncated")
-            found.sort(key=_log_time)       # stable: ties keep their order in the file
-            if found:
-                yield found
-
-    return generate()
-
-
-def _log_time(item: tuple) -> int:
-    return item[1]
 
 
 def offered_qos(reader, topic: str):
@@ -305,7 +255,8 @@ class BagWriter:
     """A new rosbag2 at ``path`` (which must not exist) with ``storage`` 'mcap' or 'sqlite3'.
 
     Use as a context manager (or call :meth:`close`); :meth:`add_topic` registers a topic and
-    returns its connection, :meth:`write` writes an rclpy message, :meth:`write_raw` CDR bytes.
+    returns its connection, :meth:`write` writes an rclpy message, :meth:`write_raw` CDR bytes,
+    :meth:`write_many` the CDR bytes of several topics at one log time (an epoch's outputs).
     """
 
     def __init__(self, path: str | Path, storage: str = "mcap"):
@@ -326,7 +277,9 @@ class BagWriter:
             raise BagError(f"{self.path}: cannot create the bag ({describe(err)})") from None
         self._connections: dict[str, object] = {}
         self.count = 0
-        self._write = _mcap_writer(self._writer) or self._writer.write
+        direct = mcap.direct_writer(self._writer)
+        self._write = direct[0] if direct else self._writer.write
+        self._write_many = direct[1] if direct else self._write_one_by_one
         from rclpy.serialization import serialize_message
 
         self._serialize = serialize_message
@@ -336,13 +289,18 @@ class BagWriter:
         rclpy QoSProfile ``qos`` (recorded for replay); its connection."""
         if topic in self._connections:
             return self._connections[topic]
-        ts = typestore()
-        if msgtype not in ts.fielddefs:
-            raise BagError(f"message type {msgtype!r} of {topic} is not a ROS 2 Jazzy type "
-                           "known to rosbags")
         profiles = [qos_to_bag(qos)] if qos is not None else []
-        conn = self._writer.add_connection(topic, msgtype, typestore=ts,
-                                           offered_qos_profiles=profiles)
+        if msgtype in SCHEMAS:      # the typestore's definition and hash, without loading it
+            msgdef, rihs01 = SCHEMAS[msgtype]
+            conn = self._writer.add_connection(topic, msgtype, msgdef=msgdef, rihs01=rihs01,
+                                               offered_qos_profiles=profiles)
+        else:
+            ts = typestore()
+            if msgtype not in ts.fielddefs:
+                raise BagError(f"message type {msgtype!r} of {topic} is not a ROS 2 Jazzy "
+                               "type known to rosbags")
+            conn = self._writer.add_connection(topic, msgtype, typestore=ts,
+                                               offered_qos_profiles=profiles)
         self._connections[topic] = conn
         return conn
 
@@ -355,6 +313,16 @@ class BagWriter:
         """Write serialised CDR bytes at log time ``log_ns``."""
         self._write(conn, int(log_ns), data)
         self.count += 1
+
+    def write_many(self, log_ns: int, items: list) -> None:
+        """Write ``(connection, CDR bytes)`` pairs, all at log time ``log_ns``, in order."""
+        self._write_many(int(log_ns), items)
+        self.count += len(items)
+
+    def _write_one_by_one(self, log_ns: int, items: list) -> None:
+        write = self._write
+        for conn, data in items:
+            write(conn, log_ns, data)
 
     def set_custom_data(self, key: str, value: str) -> None:
         """A key/value of the metadata's ``custom_data``."""
@@ -372,52 +340,6 @@ class BagWriter:
     def __exit__(self, *exc) -> bool:
         self.close()
         return False
-
-
-_MCAP_MESSAGE_HEAD = struct.Struct("<BQHIQQ")  # opcode, length, channel, sequence, log, publish
-#: Uncompressed size (bytes) at which rosbags' McapWriter closes a chunk.
-_MCAP_CHUNK_BYTES = 2 ** 20
-
-
-def _mcap_writer(writer):
-    """``write(connection, log time ns, data)`` straight into the pending chunk of an open
-    rosbags mcap ``writer`` (compressed per chunk or not at all): the bytes and the
-    bookkeeping of rosbags' ``Writer.write`` and ``McapWriter.write`` (rosbags 0.11) in one
-    pack and two writes per message instead of about ten (3 us instead of 9); None for any
-    other storage or compression, written by rosbags.  The connection must be the writer's."""
-    from rosbags.rosbag2 import CompressionMode
-    from rosbags.rosbag2.storage_mcap import McapWriter
-
-    storage = writer.storage
-    if type(storage) is not McapWriter or writer.compression_mode == CompressionMode.MESSAGE:
-        return None
-    counts, stats, head = writer.counts, storage.channel_stats, _MCAP_MESSAGE_HEAD.pack
-
-    def write(connection, timestamp: int, data: bytes) -> None:
-        cid = connection.id
-        counts[cid] += 1
-        stats[cid] += 1
-        if timestamp < writer.min_timestamp:
-            writer.min_timestamp = timestamp
-        if timestamp > writer.max_timestamp:
-            writer.max_timestamp = timestamp
-        if timestamp < storage.message_start_time:
-            storage.message_start_time = timestamp
-        if timestamp > storage.message_end_time:
-            storage.message_end_time = timestamp
-        chunk = storage.chunk
-        if timestamp < chunk.message_start_time:
-            chunk.message_start_time = timestamp
-        if timestamp > chunk.message_end_time:
-            chunk.message_end_time = timestamp
-        bio = chunk.bio
-        chunk.msgs[cid].append((timestamp, bio.tell()))
-        bio.write(head(0x05, 22 + len(data), cid, 0, timestamp, timestamp))
-        bio.write(data)
-        if bio.tell() > _MCAP_CHUNK_BYTES:
-            storage.close_chunk()
-
-    return write
 
 
 def message_class(msgtype: str):
