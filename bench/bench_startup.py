@@ -1,8 +1,9 @@
 """Start-up: the wall time of ``align-bag`` on a short bag (a new process, start-up to exit)
 and of the alignment node until it is ready (its ``slave/imu`` subscription is seen by a
 node of this process, which is up before), each with the numba kernel cache cold (an
-empty ``NUMBA_CACHE_DIR``, as after a fresh install: the kernels compile) and warm (the
-cache the previous run wrote).
+empty ``NUMBA_CACHE_DIR``: the kernels compile, as they would after an install that skipped
+``transfer_alignment.compile_kernels``) and warm (the cache the previous run wrote: the first
+start after `make venv` or `colcon build`, which compile the kernels, and every later one).
 
 The rows give the median and the worst of ``--repeats`` runs, wall and CPU (user + system of
 the process: the figure a loaded machine disturbs least); the cold runs each get a new empty
@@ -21,7 +22,8 @@ import tempfile
 import time
 from pathlib import Path
 
-TARGETS = "targets: cold (first start after a fresh install) <= 10 s, warm <= 3 s"
+TARGETS = ("targets: first start after an install (warm: the install compiles the kernels) "
+           "<= 10 s, later starts (warm) <= 3 s")
 CLI = "import sys; from transfer_alignment.cli import main; sys.exit(main())"
 
 
