@@ -125,6 +125,25 @@ def test_truth_and_params_files_describe_the_flight(made, flight):
     assert params["align_duration_s"] == flight.truth.align_duration_s
 
 
+def test_the_truth_at_some_stamps_is_read_a_block_at_a_time(made, tmp_path):
+    """load_truth(at_s=...) reads the sample arrays in blocks (make._rows, never whole): the
+    rows it keeps are those of the whole array, at any block size and at the ends."""
+    bag = made[0]
+    whole = make.load_truth(bag / make.TRUTH_FILE)
+    at = [whole.t[0], whole.t[7], 0.5 * (whole.t[40] + whole.t[41]), whole.t[-1]]
+    part = make.load_truth(bag / make.TRUTH_FILE, at_s=at)
+    keep = np.searchsorted(whole.t, part.t)
+    np.testing.assert_array_equal(whole.t[keep], part.t)
+    assert part.t[0] == whole.t[0] and part.t[-1] == whole.t[-1] and len(part.t) < len(whole.t)
+    with np.load(bag / make.TRUTH_FILE) as z:
+        for block in (1, 3, 64, 10**6):
+            for key in ("q_flu_enu", "lat", "v_enu"):
+                np.testing.assert_array_equal(make._rows(z, key, keep, block),
+                                              getattr(whole, key)[keep])
+    np.testing.assert_array_equal(part.q_flu_enu, whole.q_flu_enu[keep])
+    np.testing.assert_array_equal(part.gyro_bias_flu, whole.gyro_bias_flu)
+
+
 def test_align_bag_writes_every_output_topic_of_every_epoch(made, tmp_path):
     bag, _, _, storage = made
     params, node, _ = align.load_parameters(str(bag / make.PARAMS_FILE), {})

@@ -117,8 +117,9 @@ def load_truth(path: str | Path, at_s=None) -> BagTruth:
             keep = None if at_s is None else np.unique(truth_indices(z["t"], at_s))
 
             def array(k):
-                a = np.asarray(z[k])
-                return a if keep is None or k not in _TRUTH_SAMPLES else a[keep]
+                if keep is None or k not in _TRUTH_SAMPLES:
+                    return np.asarray(z[k])
+                return _rows(z, k, keep)
 
             return BagTruth(**{k: array(k) for k in _TRUTH_ARRAYS},
                             master_latency_s=float(z["master_latency_s"]),
@@ -131,6 +132,32 @@ def load_truth(path: str | Path, at_s=None) -> BagTruth:
         raise
     except Exception as err:  # noqa: BLE001 - not an npz archive at all
         raise ValueError(f"{path}: not a truth file of make-bag ({err})") from None
+
+
+def _rows(npz, key: str, keep: np.ndarray, block: int = 65536) -> np.ndarray:
+    """Rows ``keep`` (sorted, unique) of array ``key`` of the open ``npz``, read and
+    decompressed ``block`` rows at a time: the whole array is never in memory (a 3600 s,
+    200 Hz attitude is 23 MB)."""
+    fmt = np.lib.format
+    with npz.zip.open(key + ".npy") as f:
+        version = fmt.read_magic(f)
+        shape, fortran, dtype = (fmt.read_array_header_1_0(f) if version == (1, 0)
+                                 else fmt.read_array_header_2_0(f))
+        if fortran or dtype.hasobject or not shape:
+            return np.asarray(npz[key])[keep]
+        row_shape = shape[1:]
+        row_bytes = dtype.itemsize * int(np.prod(row_shape, dtype=np.int64))
+        out = np.empty((len(keep), *row_shape), dtype)
+        done = 0
+        for start in range(0, shape[0], block):
+            rows = min(block, shape[0] - start)
+            stop = int(np.searchsorted(keep, start + rows))
+            data = f.read(rows * row_bytes)
+            if stop > done:
+                chunk = np.frombuffer(data, dtype).reshape(rows, *row_shape)
+                out[done:stop] = chunk[keep[done:stop] - start]
+                done = stop
+        return out
 
 
 def truth_path(bag: str | Path) -> Path | None:
