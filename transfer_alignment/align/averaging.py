@@ -156,6 +156,21 @@ class MasterAverage:
         self._prev = (t, q, v)
 
 
+def skip_all(averages: list[MasterAverage], t: float) -> bool:
+    """:meth:`MasterAverage.skip` of stamp ``t`` (s) for each of ``averages`` with no master
+    sample since their previous stamp, when all are at the same previous stamp and none is
+    :attr:`~MasterAverage.interpolating` (a bank's candidates reading the master at the same
+    times): one step for all.  False, nothing done, otherwise."""
+    t0 = averages[0]._prev[0]
+    for a in averages:
+        if a.interpolating or a._prev[0] != t0:
+            return False
+    prev = (t, None, None)
+    for a in averages:
+        a._prev = prev
+    return True
+
+
 def _between(t_k: float, t0: float, q0, v0, t: float, q: np.ndarray, v: np.ndarray):
     """(q, v) at ``t_k`` in [``t0``, ``t``] between the navigation (``q0``, ``v0``) at ``t0``
     and (``q``, ``v``) at ``t``: slerp and linear; (``q``, ``v``) at or after ``t``, for an

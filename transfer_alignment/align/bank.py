@@ -33,6 +33,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from . import params as P
+from .averaging import skip_all
 from .loop import Epoch, ErrorStateLoop
 from .stepping import SlaveRows
 from .sync import MasterAt
@@ -136,6 +137,10 @@ class ModelBank:
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
         self._master = SharedMaster()
+        #: the candidates' residual averages (align/averaging.py), and whether they read the
+        #: master at the same times (no candidate estimates a delay: every delay_s stays 0).
+        self._averages = [lp.average for lp in self.loops]
+        self._one_delay = all(lp.layout.delay is None for lp in self.loops)
         self._best = 0
         self._cache: tuple[dict, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
@@ -159,7 +164,7 @@ class ModelBank:
 
     @property
     def delay_s(self) -> float:
-        return self.best.delay_s
+        return self.loops[self._best].delay_s
 
     @property
     def t_prev(self) -> float:
@@ -175,7 +180,7 @@ class ModelBank:
 
     @property
     def free_inertial(self) -> bool:
-        return self.best.free_inertial
+        return self.loops[self._best].free_inertial
 
     @property
     def healthy(self):
@@ -230,6 +235,12 @@ class ModelBank:
         master reads (:class:`SharedMaster`)."""
         shared = self._master
         shared.new_step(master, gyro_at)
+        if self._one_delay:
+            # The same master samples for all: when none came since the previous stamp, the
+            # candidates' MasterAverage.observe is one skip for all.
+            t, t0, d = self._steps.t_prev, self._averages[0].t_prev, self.loops[0].delay_s
+            if not shared.within(t0 + d, t + d) and skip_all(self._averages, t):
+                return
         rate_at = shared.rate_at
         for lp in self.loops:
             lp.observe_master(shared, rate_at)

@@ -18,7 +18,7 @@ class SlaveRows:
     """The rows since the latest epoch of the slave samples after ``s`` (the first of the run,
     which has no interval), read as ``sampling`` (nav/sampling.py MODES) declares them."""
 
-    __slots__ = ("rows", "t_prev", "last_dt", "cov", "_means")
+    __slots__ = ("rows", "t_prev", "last_dt", "_latest", "_means")
 
     def __init__(self, sampling: str, s: ImuSample):
         self._means = IntervalMeans(sampling)
@@ -28,8 +28,7 @@ class SlaveRows:
         self.rows: list[tuple] = []
         #: stamp (s) and interval (s; 0 before the first) of the latest sample.
         self.t_prev, self.last_dt = s.t, 0.0
-        #: the latest sample's (gyro, accel) covariances (ImuSample).
-        self.cov = s.gyro_cov, s.accel_cov
+        self._latest = s
 
     def add(self, s: ImuSample, t_epoch: float, rate_hz: float) -> bool:
         """The sample ``s`` (after :attr:`t_prev`) as a row; True when a filter epoch at
@@ -37,9 +36,14 @@ class SlaveRows:
         t = s.t
         dt = t - self.t_prev
         self.rows.append(self._means.row(t, s.gyro_flu, s.accel_flu))
-        self.last_dt, self.t_prev = dt, t
-        self.cov = s.gyro_cov, s.accel_cov
+        self.last_dt, self.t_prev, self._latest = dt, t, s
         return t - t_epoch >= 1.0 / rate_hz - 0.25 * dt
+
+    @property
+    def cov(self) -> tuple:
+        """The latest sample's (gyro, accel) covariances (ImuSample)."""
+        s = self._latest
+        return s.gyro_cov, s.accel_cov
 
     def restart(self) -> None:
         """The rows of a new epoch (every loop stepping them has integrated the previous)."""

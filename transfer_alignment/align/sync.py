@@ -45,6 +45,8 @@ class MasterBuffer:
         self.max_gap_s = max_gap_s
         self._t: list[float] = []
         self._samples: list[MasterNavSample] = []
+        #: latest time of validity held (s), None if empty.
+        self.latest_t: float | None = None
 
     def __len__(self) -> int:
         return len(self._t)
@@ -52,11 +54,7 @@ class MasterBuffer:
     def clear(self) -> None:
         self._t.clear()
         self._samples.clear()
-
-    @property
-    def latest_t(self) -> float | None:
-        """Latest time of validity held (s), None if empty."""
-        return self._t[-1] if self._t else None
+        self.latest_t = None
 
     @property
     def earliest_t(self) -> float | None:
@@ -66,16 +64,18 @@ class MasterBuffer:
         """Insert a sample; returns '' or the reason it was refused ('duplicate stamp',
         'out of order')."""
         t = sample.t - self.latency_s
-        if self._t:
-            if t == self._t[-1]:
+        times, latest = self._t, self.latest_t
+        if latest is not None:
+            if t == latest:
                 return "duplicate stamp"
-            if t < self._t[-1]:
+            if t < latest:
                 return "out of order"
-        self._t.append(t)
+        times.append(t)
         self._samples.append(sample)
-        cut = bisect.bisect_left(self._t, t - self.window_s)
-        if cut > 0:
-            del self._t[:cut]
+        self.latest_t = t
+        if times[0] < t - self.window_s:
+            cut = bisect.bisect_left(times, t - self.window_s)
+            del times[:cut]
             del self._samples[:cut]
         return ""
 
@@ -85,8 +85,10 @@ class MasterBuffer:
 
     def within(self, t0: float, t1: float) -> list[MasterAt]:
         """The samples held with a time of validity in (``t0``, ``t1``] (s), in order."""
-        i, j = bisect.bisect_right(self._t, t0), bisect.bisect_right(self._t, t1)
-        return [self.at(t) for t in self._t[i:j]]
+        times = self._t
+        i = bisect.bisect_right(times, t0)
+        j = bisect.bisect_right(times, t1, i)
+        return [self.at(t) for t in times[i:j]] if j > i else []
 
     def at(self, t: float) -> MasterAt | None:
         """The master interpolated to ``t`` (time of validity, s); None if not covered or if

@@ -59,16 +59,24 @@ class IntervalMeans:
         if not self._inst:
             return (t, *gyro, *accel)
         t1, y1 = self._t1, self._y1
-        y2 = (*gyro, *accel)
+        g0, g1, g2 = gyro
+        a0, a1, a2 = accel
+        y2 = (g0, g1, g2, a0, a1, a2)
+        b0, b1, b2, b3, b4, b5 = y1
         h = t - t1
+        # Element by element (unrolled: the per-sample path) the trapezoid or the quadratic.
         if self._t0 is None:
-            out = (t, *[0.5 * (a + b) for a, b in zip(y1, y2)])
+            out = (t, 0.5 * (b0 + g0), 0.5 * (b1 + g1), 0.5 * (b2 + g2), 0.5 * (b3 + a0),
+                   0.5 * (b4 + a1), 0.5 * (b5 + a2))
         else:
             h1 = t1 - self._t0
             w0 = -h * h / (6.0 * h1 * (h1 + h))
             w1 = (h + 3.0 * h1) / (6.0 * h1)
             w2 = (2.0 * h + 3.0 * h1) / (6.0 * (h + h1))
-            out = (t, *[w0 * a + w1 * b + w2 * c for a, b, c in zip(self._y0, y1, y2)])
+            c0, c1, c2, c3, c4, c5 = self._y0
+            out = (t, w0 * c0 + w1 * b0 + w2 * g0, w0 * c1 + w1 * b1 + w2 * g1,
+                   w0 * c2 + w1 * b2 + w2 * g2, w0 * c3 + w1 * b3 + w2 * a0,
+                   w0 * c4 + w1 * b4 + w2 * a1, w0 * c5 + w1 * b5 + w2 * a2)
         self._t0, self._y0, self._t1, self._y1 = t1, y1, float(t), y2
         return out
 
