@@ -168,12 +168,17 @@ class Aligner:
     # ------------------------------------------------------------------ intake
     def add_slave_imu(self, s: ImuSample) -> list[AlignmentOutput]:
         """Queue one slave IMU sample (FLU); process what the master now covers."""
-        checked = self._guards.check_slave(s)
+        guards = self._guards
+        checked = guards.check_slave(s)
         if checked is None:
             return []
         s, back_from = checked
-        outs = [] if back_from is None else self._jumped_back(SLAVE, s.t, back_from)
-        self._guards.accept_slave(s.t)
+        if back_from is None:
+            guards.accept_slave(s.t)
+            self._pairing.pending.append(s)
+            return self._drain()
+        outs = self._jumped_back(SLAVE, s.t, back_from)
+        guards.accept_slave(s.t)
         self._pairing.pending.append(s)
         return outs + self._drain()
 
@@ -349,8 +354,9 @@ class Aligner:
                 self.params, s, m)
             machine.started()
             return []
+        p = self.params
         dt = s.t - loop.t_prev
-        if dt > self.params["max_slave_gap_s"]:
+        if dt > p["max_slave_gap_s"]:
             self._log.event("slave_gaps_restarted", f"slave IMU gap of {dt:.3f} s; alignment "
                             "restarted from the master", s.t)
             self._restart(f"slave IMU gap of {dt:.3f} s", AlignmentState.WAITING)
@@ -364,9 +370,10 @@ class Aligner:
         else:
             self._dt_mean = mean + 0.05 * (dt - mean)
         due = loop.step(s)
-        if self.params["master_averaging"] and not loop.free_inertial \
+        if p["master_averaging"] and not loop.free_inertial \
                 and not self._guards.master_blocked():
-            loop.observe_master(self._pairing.master, self._pairing.master_gyro_at)
+            pairing = self._pairing
+            loop.observe_master(pairing.master, pairing.master_gyro_at)
         return self._epoch(s.t) if due else []
 
     def _epoch(self, t: float) -> list[AlignmentOutput]:

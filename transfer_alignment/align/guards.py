@@ -86,23 +86,29 @@ class StreamGuards:
     # ------------------------------------------------------------------ slave IMU
     def _imu(self, stream: str, s: ImuSample):
         """(t, gyro, accel) of a finite, plausible IMU sample; None when refused."""
-        reject = self.log.reject
         t, g, a = s.t, s.gyro_flu, s.accel_flu
         # The intake's samples (tuples of Python floats) as they are; anything else converted.
-        if not (type(g) is tuple and type(a) is tuple and len(g) == 3 and len(a) == 3
-                and type(t) is float is type(g[0]) is type(g[1]) is type(g[2])
-                is type(a[0]) is type(a[1]) is type(a[2])):
+        if type(g) is tuple and type(a) is tuple and len(g) == 3 == len(a):
+            g0, g1, g2 = g
+            a0, a1, a2 = a
+            floats = (type(t) is float is type(g0) is type(g1) is type(g2) is type(a0)
+                      is type(a1) is type(a2))
+        else:
+            floats = False
+        if not floats:
             try:
                 t = float(t)
                 g, a = _floats(g, 3), _floats(a, 3)
             except (TypeError, ValueError):
-                return reject(stream, "bad_size", "wrong array size or type") or None
+                return self.log.reject(stream, "bad_size", "wrong array size or type") or None
+            g0, g1, g2 = g
+            a0, a1, a2 = a
         # A sum of finite floats is finite unless it overflows: one cheap test for NaN and Inf.
-        if not math.isfinite(t + g[0] + g[1] + g[2] + a[0] + a[1] + a[2]):
-            return reject(stream, "non_finite", f"non-finite value at stamp {t}") or None
-        if (g[0] * g[0] + g[1] * g[1] + g[2] * g[2] > self._w2_max
-                or a[0] * a[0] + a[1] * a[1] + a[2] * a[2] > self._f2_max):
-            return reject(stream, "implausible", _imu_magnitudes(t, g, a)) or None
+        if not math.isfinite(t + g0 + g1 + g2 + a0 + a1 + a2):
+            return self.log.reject(stream, "non_finite", f"non-finite value at stamp {t}") or None
+        if (g0 * g0 + g1 * g1 + g2 * g2 > self._w2_max
+                or a0 * a0 + a1 * a1 + a2 * a2 > self._f2_max):
+            return self.log.reject(stream, "implausible", _imu_magnitudes(t, g, a)) or None
         return t, g, a
 
     def check_slave(self, s: ImuSample) -> tuple[ImuSample, float | None] | None:

@@ -99,6 +99,11 @@ class MessageIntake:
         for p in INTAKE_PARAMETERS:
             values[p.name] = p.validate(values[p.name])
         self.aligner = aligner
+        #: the aligner's counters (the dict it keeps, read per message for its refusals) and
+        #: intake methods.
+        self._aligner_counters = aligner.counters
+        self._add_slave_imu, self._add_master_imu = aligner.add_slave_imu, aligner.add_master_imu
+        self._add_master_nav = aligner.add_master_nav
         self.params = values
         self.counters = {topic: InputCounters(topic) for topic in INPUT_TOPICS}
         self.unmatched = {MASTER_ODOMETRY: 0, MASTER_FIX: 0}
@@ -129,19 +134,24 @@ class MessageIntake:
         """:meth:`on_slave_imu` of a message that passed ``convert.check_imu``, given as its
         ``ImuFields`` (ros/imu_fields.py: align-bag decodes and checks the IMU in bulk)."""
         return self._imu(SLAVE_IMU, f, self._slave_frd, "slave_imu_rejected",
-                         self.aligner.add_slave_imu)
+                         self._add_slave_imu)
 
     def on_master_odometry(self, msg) -> list[AlignmentOutput]:
         """One nav_msgs/Odometry of the master (paired with its NavSatFix)."""
-        reason = (C.check_odometry(msg)
-                  or self._frame_reason(MASTER_ODOMETRY, "frame_id", msg.header.frame_id)
-                  or self._frame_reason(MASTER_ODOMETRY, "child_frame_id", msg.child_frame_id))
+        reason = C.check_odometry(msg)
+        if not reason:
+            ok, frame, child = self._frames_ok, msg.header.frame_id, msg.child_frame_id
+            if (MASTER_ODOMETRY, "frame_id", frame) not in ok:
+                reason = self._frame_reason(MASTER_ODOMETRY, "frame_id", frame)
+            if not reason and (MASTER_ODOMETRY, "child_frame_id", child) not in ok:
+                reason = self._frame_reason(MASTER_ODOMETRY, "child_frame_id", child)
         return self._pair(MASTER_ODOMETRY, msg, reason)
 
     def on_master_fix(self, msg) -> list[AlignmentOutput]:
         """One sensor_msgs/NavSatFix of the master (paired with its Odometry)."""
-        reason = (C.check_nav_sat_fix(msg)
-                  or self._frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id))
+        reason = C.check_nav_sat_fix(msg)
+        if not reason and (MASTER_FIX, "frame_id", msg.header.frame_id) not in self._frames_ok:
+            reason = self._frame_reason(MASTER_FIX, "frame_id", msg.header.frame_id)
         return self._pair(MASTER_FIX, msg, reason)
 
     def on_master_imu(self, msg) -> list[AlignmentOutput]:
@@ -156,7 +166,7 @@ class MessageIntake:
         """:meth:`on_master_imu` of a message that passed ``convert.check_imu``, given as its
         ``ImuFields``."""
         return self._imu(MASTER_IMU, f, self.params["master_ned"], "master_imu_rejected",
-                         self.aligner.add_master_imu)
+                         self._add_master_imu)
 
     def _imu(self, topic: str, f: C.ImuFields, flipped: bool, rejected_key: str,
              handler) -> list[AlignmentOutput]:
@@ -239,9 +249,10 @@ class MessageIntake:
                    sample) -> tuple[list[AlignmentOutput], bool]:
         """Give ``sample`` to the aligner's ``add``; count its acceptance or its refusal.
         Returns (the outputs, accepted)."""
-        before = self.aligner.counters.get(rejected_key, 0)
+        counts = self._aligner_counters
+        before = counts.get(rejected_key, 0)
         outs = add(sample) or []
-        if self.aligner.counters.get(rejected_key, 0) != before:
+        if counts.get(rejected_key, 0) != before:
             self.counters[topic].reject(f"refused by the aligner: {self.aligner.last_rejection}")
             return outs, False
         self.counters[topic].accept(t)
@@ -278,7 +289,7 @@ class MessageIntake:
         odom, fix = (msg, partner) if topic == MASTER_ODOMETRY else (partner, msg)
         sample = C.master_nav_from_msgs(odom, fix, ned=self.params["master_ned"])
         outs, accepted = self._hand_over(MASTER_ODOMETRY, sample.t, "master_nav_rejected",
-                                         self.aligner.add_master_nav, sample)
+                                         self._add_master_nav, sample)
         self.counters[MASTER_FIX].accept(sample.t)
         if accepted and self.origin is None:
             self.origin = (sample.lat, sample.lon, sample.h)
