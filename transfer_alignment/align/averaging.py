@@ -71,13 +71,7 @@ class MasterAverage:
         slave stamp, at stamp ``t`` (s): held with the slave navigation at their time, that
         after row ``j`` of the strapdown's next integration when ``j >= 0``, else ``sins``'s
         (nav/strapdown.py, every row integrated)."""
-        if not masters and not self.interpolating:
-            self.skip(t)
-            return
-        if j >= 0:
-            for m in masters:
-                self.hold_row(m, m.t - d, t, j)
-            self.advance_row(t, j)
+        if observe_all((self,), masters, d, t, j):
             return
         q, v = sins.q, sins.v_enu
         for m in masters:
@@ -156,18 +150,29 @@ class MasterAverage:
         self._prev = (t, q, v)
 
 
-def skip_all(averages: list[MasterAverage], t: float) -> bool:
-    """:meth:`MasterAverage.skip` of stamp ``t`` (s) for each of ``averages`` with no master
-    sample since their previous stamp, when all are at the same previous stamp and none is
-    :attr:`~MasterAverage.interpolating` (a bank's candidates reading the master at the same
-    times): one step for all.  False, nothing done, otherwise."""
-    t0 = averages[0]._prev[0]
+def observe_all(averages, masters: list, d: float, t: float, j: int) -> bool:
+    """:meth:`MasterAverage.observe` of the same ``masters``, ``d``, ``t`` and ``j`` for each of
+    ``averages`` (a bank's candidates reading the master at the same times, their rows
+    integrated alike) in one step, when it needs none's own navigation: no master sample
+    since their previous stamp (a skip), or the navigation named by row ``j >= 0``.  False,
+    nothing done, otherwise (``j < 0`` with a sample or while interpolating; the averages not
+    at the same previous stamp, or not all interpolating alike)."""
+    first = averages[0]
+    t0, interpolating = first._prev[0], first.interpolating
     for a in averages:
-        if a.interpolating or a._prev[0] != t0:
+        if a._prev[0] != t0 or a.interpolating is not interpolating:
             return False
-    prev = (t, None, None)
+    if not masters and not interpolating:
+        prev = (t, None, None)
+        for a in averages:
+            a._prev = prev
+        return True
+    if j < 0:
+        return False
     for a in averages:
-        a._prev = prev
+        for m in masters:
+            a.hold_row(m, m.t - d, t, j)
+        a.advance_row(t, j)
     return True
 
 

@@ -33,7 +33,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from . import params as P
-from .averaging import skip_all
+from .averaging import observe_all
 from .loop import Epoch, ErrorStateLoop
 from .stepping import SlaveRows
 from .sync import MasterAt
@@ -141,6 +141,10 @@ class ModelBank:
         #: master at the same times (no candidate estimates a delay: every delay_s stays 0).
         self._averages = [lp.average for lp in self.loops]
         self._one_delay = all(lp.layout.delay is None for lp in self.loops)
+        for lp in self.loops:
+            # the shared master rate reader, as ErrorStateLoop.observe_master sets it, also for
+            # the samples held for all candidates at once (:meth:`observe_master`).
+            lp._gyro_at = self._master.rate_at
         self._best = 0
         self._cache: tuple[dict, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
@@ -235,14 +239,22 @@ class ModelBank:
         master reads (:class:`SharedMaster`)."""
         shared = self._master
         shared.new_step(master, gyro_at)
+        loops = self.loops
         if self._one_delay:
-            # The same master samples for all: when none came since the previous stamp, the
-            # candidates' MasterAverage.observe is one skip for all.
-            t, t0, d = self._steps.t_prev, self._averages[0].t_prev, self.loops[0].delay_s
-            if not shared.within(t0 + d, t + d) and skip_all(self._averages, t):
+            # The same master samples for all: their MasterAverage.observe in one step
+            # (averaging.observe_all) when they have integrated the same rows (j: the row
+            # naming the navigation at this stamp, -1 when every row is integrated).
+            avgs = self._averages
+            t, d = self._steps.t_prev, loops[0].delay_s
+            masters = shared.within(avgs[0].t_prev + d, t + d)
+            j = -1
+            if masters or avgs[0].interpolating:
+                unfed = {lp._unfed() for lp in loops}
+                j = unfed.pop() - 1 if len(unfed) == 1 else -1
+            if observe_all(avgs, masters, d, t, j):
                 return
         rate_at = shared.rate_at
-        for lp in self.loops:
+        for lp in loops:
             lp.observe_master(shared, rate_at)
 
     def nav_finite(self) -> bool:
