@@ -121,3 +121,47 @@ def test_the_bank_steps_as_its_candidates_alone():
             for lp in alone:
                 lp.epoch(s.t, None, None)
     assert math.isfinite(bank.best.sins.lat)
+
+
+@pytest.mark.parametrize("read_between", [False, True])
+@pytest.mark.parametrize("offset_s", [0.0, 0.002])
+def test_the_banks_one_observe_for_all_holds_what_each_candidate_holds_alone(read_between,
+                                                                              offset_s):
+    """ModelBank.observe_master's one step for all candidates (averaging.observe_all: skips,
+    master samples named by their row; master stamps at or between the slave stamps) against
+    each candidate's own MasterAverage.observe, the held samples compared at every epoch; a
+    candidate that integrates its rows early (its row numbers differ) takes the own path."""
+    p = P.validate({"model": "auto", "master_averaging": True})
+    s0, m0, imu, buf = _flight(master_offset_s=offset_s)
+    bank = ModelBank(p, s0, m0)
+    alone = ModelBank(p, s0, m0)
+    shared_steps = []
+
+    def own_reads(self, master, gyro_at):                # the candidates each on their own
+        self._master.new_step(master, gyro_at)
+        for lp in self.loops:
+            lp.observe_master(self._master, self._master.rate_at)
+
+    for i, s in enumerate(imu):
+        due = bank.step(s)
+        assert alone.step(s) == due
+        if read_between and i % 7 == 3:
+            bank.loops[-1].sins
+            alone.loops[-1].sins
+        held_before = len(bank.loops[0].average._waiting)
+        bank.observe_master(buf, lambda t: None)
+        own_reads(alone, buf, lambda t: None)
+        shared_steps.append(len(bank.loops[0].average._waiting) > held_before)
+        if due:
+            for a, b in zip(bank.loops, alone.loops):
+                np.testing.assert_array_equal(a.sins.q, b.sins.q)
+                ha, hb = a.average.held, b.average.held
+                assert [m.t for m, _, _ in ha] == [m.t for m, _, _ in hb] and ha
+                for (_, qa, va), (_, qb, vb) in zip(ha, hb):
+                    np.testing.assert_array_equal(qa, qb)
+                    np.testing.assert_array_equal(va, vb)
+                np.testing.assert_array_equal(a.averaged_residual()[0], b.averaged_residual()[0])
+                assert a.average.interpolating == b.average.interpolating == (offset_s > 0)
+            bank.epoch(s.t, None, None)
+            alone.epoch(s.t, None, None)
+    assert any(shared_steps)                       # samples were held by the one step

@@ -235,18 +235,20 @@ class ModelBank:
         return False
 
     def observe_master(self, master, gyro_at) -> None:
-        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master` on the shared
-        master reads (:class:`SharedMaster`)."""
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master`: one step for all
+        (averaging.observe_all) when they read the same master samples with the same rows,
+        else each on the shared master reads (:class:`SharedMaster`)."""
         shared = self._master
         shared.new_step(master, gyro_at)
         loops = self.loops
         if self._one_delay:
             # The same master samples for all: their MasterAverage.observe in one step
             # (averaging.observe_all) when they have integrated the same rows (j: the row
-            # naming the navigation at this stamp, -1 when every row is integrated).
+            # naming the navigation at this stamp, -1 when every row is integrated); else
+            # each its own, the window read again (MasterBuffer.within: the same samples).
             avgs = self._averages
             t, d = self._steps.t_prev, loops[0].delay_s
-            masters = shared.within(avgs[0].t_prev + d, t + d)
+            masters = master.within(avgs[0].t_prev + d, t + d)
             j = -1
             if masters or avgs[0].interpolating:
                 unfed = {lp._unfed() for lp in loops}
