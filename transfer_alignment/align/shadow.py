@@ -37,11 +37,18 @@ class SideBySide:
         self.main = Aligner(params)
         self.shadows = {name: Aligner({**params, "filter": name}) for name in shadows}
         self._pending: dict[str, list[AlignmentOutput]] = {name: [] for name in shadows}
+        #: intake method -> (the main aligner's, ((shadow name, the shadow's), ...)), bound
+        #: once (called per message).
+        self._fans = {method: (getattr(self.main, method),
+                               tuple((name, getattr(a, method))
+                                     for name, a in self.shadows.items()))
+                      for method in ("add_slave_imu", "add_master_nav", "add_master_imu")}
 
     def _fan(self, method: str, sample) -> list[AlignmentOutput]:
-        outs = getattr(self.main, method)(sample)
-        for name, aligner in self.shadows.items():
-            self._pending[name] += getattr(aligner, method)(sample)
+        main, shadows = self._fans[method]
+        outs = main(sample)
+        for name, add in shadows:
+            self._pending[name] += add(sample)
         return outs
 
     def add_slave_imu(self, sample) -> list[AlignmentOutput]:
