@@ -71,13 +71,7 @@ class MasterAverage:
         slave stamp, at stamp ``t`` (s): held with the slave navigation at their time, that
         after row ``j`` of the strapdown's next integration when ``j >= 0``, else ``sins``'s
         (nav/strapdown.py, every row integrated)."""
-        if not masters and not self.interpolating:
-            self.skip(t)
-            return
-        if j >= 0:
-            for m in masters:
-                self.hold_row(m, m.t - d, t, j)
-            self.advance_row(t, j)
+        if observe_all((self,), masters, d, t, j):
             return
         q, v = sins.q, sins.v_enu
         for m in masters:
@@ -154,6 +148,32 @@ class MasterAverage:
     def advance(self, t: float, q: np.ndarray, v: np.ndarray) -> None:
         """The slave navigation at stamp ``t`` becomes the previous one."""
         self._prev = (t, q, v)
+
+
+def observe_all(averages, masters: list, d: float, t: float, j: int) -> bool:
+    """:meth:`MasterAverage.observe` of the same ``masters``, ``d``, ``t`` and ``j`` for each of
+    ``averages`` (a bank's candidates reading the master at the same times, their rows
+    integrated alike) in one step, when it needs none's own navigation: no master sample
+    since their previous stamp (a skip), or the navigation named by row ``j >= 0``.  False,
+    nothing done, otherwise (``j < 0`` with a sample or while interpolating; the averages not
+    at the same previous stamp, or not all interpolating alike)."""
+    first = averages[0]
+    t0, interpolating = first._prev[0], first.interpolating
+    for a in averages:
+        if a._prev[0] != t0 or a.interpolating is not interpolating:
+            return False
+    if not masters and not interpolating:
+        prev = (t, None, None)
+        for a in averages:
+            a._prev = prev
+        return True
+    if j < 0:
+        return False
+    for a in averages:
+        for m in masters:
+            a.hold_row(m, m.t - d, t, j)
+        a.advance_row(t, j)
+    return True
 
 
 def _between(t_k: float, t0: float, q0, v0, t: float, q: np.ndarray, v: np.ndarray):

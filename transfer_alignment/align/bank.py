@@ -33,6 +33,7 @@ import numpy as np
 from scipy.linalg import lapack
 
 from . import params as P
+from .averaging import observe_all
 from .loop import Epoch, ErrorStateLoop
 from .stepping import SlaveRows
 from .sync import MasterAt
@@ -136,6 +137,14 @@ class ModelBank:
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
         self._master = SharedMaster()
+        #: the candidates' residual averages (align/averaging.py), and whether they read the
+        #: master at the same times (no candidate estimates a delay: every delay_s stays 0).
+        self._averages = [lp.average for lp in self.loops]
+        self._one_delay = all(lp.layout.delay is None for lp in self.loops)
+        for lp in self.loops:
+            # the shared master rate reader, as ErrorStateLoop.observe_master sets it, also for
+            # the samples held for all candidates at once (:meth:`observe_master`).
+            lp._gyro_at = self._master.rate_at
         self._best = 0
         self._cache: tuple[dict, np.ndarray] | None = None
         #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
@@ -159,7 +168,7 @@ class ModelBank:
 
     @property
     def delay_s(self) -> float:
-        return self.best.delay_s
+        return self.loops[self._best].delay_s
 
     @property
     def t_prev(self) -> float:
@@ -175,7 +184,7 @@ class ModelBank:
 
     @property
     def free_inertial(self) -> bool:
-        return self.best.free_inertial
+        return self.loops[self._best].free_inertial
 
     @property
     def healthy(self):
@@ -226,12 +235,28 @@ class ModelBank:
         return False
 
     def observe_master(self, master, gyro_at) -> None:
-        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master` on the shared
-        master reads (:class:`SharedMaster`)."""
+        """Every candidate's :meth:`~.loop.ErrorStateLoop.observe_master`: one step for all
+        (averaging.observe_all) when they read the same master samples with the same rows,
+        else each on the shared master reads (:class:`SharedMaster`)."""
         shared = self._master
         shared.new_step(master, gyro_at)
+        loops = self.loops
+        if self._one_delay:
+            # The same master samples for all: their MasterAverage.observe in one step
+            # (averaging.observe_all) when they have integrated the same rows (j: the row
+            # naming the navigation at this stamp, -1 when every row is integrated); else
+            # each its own, the window read again (MasterBuffer.within: the same samples).
+            avgs = self._averages
+            t, d = self._steps.t_prev, loops[0].delay_s
+            masters = master.within(avgs[0].t_prev + d, t + d)
+            j = -1
+            if masters or avgs[0].interpolating:
+                unfed = {lp._unfed() for lp in loops}
+                j = unfed.pop() - 1 if len(unfed) == 1 else -1
+            if observe_all(avgs, masters, d, t, j):
+                return
         rate_at = shared.rate_at
-        for lp in self.loops:
+        for lp in loops:
             lp.observe_master(shared, rate_at)
 
     def nav_finite(self) -> bool:
