@@ -206,8 +206,8 @@ def main() -> None:
 
         print(f"{span:.0f} s flight; baseline {args.baseline}")
         fresh = child(ROOT, IMPORTS, env={"NUMBA_CACHE_DIR": str(tmp / "empty_cache")})
-        print(f"start-up of the current tree with an empty kernel cache (a fresh install): "
-              f"{fresh[0]:.2f} s wall, {fresh[1]:.2f} s CPU")
+        print(f"start-up of the current tree with an empty kernel cache (an install that "
+              f"skipped compile_kernels): {fresh[0]:.2f} s wall, {fresh[1]:.2f} s CPU")
         print(f"{'':<28}{'wall s':>8}{'cpu s':>8}{'max RSS MB':>12}{'x real time':>13}"
               f"{'speed-up wall':>15}{'cpu':>7}")
         for what, code, argv in (
