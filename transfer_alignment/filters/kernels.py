@@ -74,6 +74,21 @@ def _backward_t(L, B) -> None:
             B[i, c] = s / L[i, i]
 
 
+@_jit
+def _sparse_product(A, B):
+    """A B as a new array, skipping the zeros of ``A`` (F, Phi and H are mostly zeros): each
+    row's sum taken in the order of A's columns."""
+    rows, inner = A.shape
+    out = np.zeros((rows, B.shape[1]))
+    for i in range(rows):
+        for k in range(inner):
+            a = A[i, k]
+            if a != 0.0:
+                for j in range(B.shape[1]):
+                    out[i, j] += a * B[k, j]
+    return out
+
+
 @numba.njit(nt.Tuple((_V, _M))(_V, _M, _M, _M), cache=True)
 def predict(x, P, Phi, Qd):
     """x = Phi x and P = sym(Phi P Phi^T + Qd) (``Filter.predict``), as new arrays."""
@@ -84,15 +99,7 @@ def predict(x, P, Phi, Qd):
         for k in range(n):
             s += Phi[i, k] * x[k]
         xo[i] = s
-    A = np.empty((n, n))             # Phi P
-    for i in range(n):
-        for j in range(n):
-            A[i, j] = 0.0
-        for k in range(n):
-            a = Phi[i, k]
-            if a != 0.0:
-                for j in range(n):
-                    A[i, j] += a * P[k, j]
+    A = _sparse_product(Phi, P)
     Po = np.empty((n, n))
     for i in range(n):
         for j in range(i + 1):
@@ -115,13 +122,7 @@ def kalman(x, P, nu, H, R):
     (ok, x+, Y (Joseph form), nu^T S^-1 nu); ok False (and the rest placeholders) when
     S = H P H^T + R is not positive definite."""
     n, m = x.shape[0], nu.shape[0]
-    HP = np.zeros((m, n))
-    for i in range(m):
-        for k in range(n):
-            h = H[i, k]
-            if h != 0.0:
-                for j in range(n):
-                    HP[i, j] += h * P[k, j]
+    HP = _sparse_product(H, P)
     S = np.empty((m, m))
     for i in range(m):
         for j in range(i + 1):
@@ -157,13 +158,7 @@ def kalman(x, P, nu, H, R):
             for k in range(m):
                 s -= B[k, i] * H[k, j]
             IKH[i, j] = s
-    A = np.zeros((n, n))            # (I - K H) P
-    for i in range(n):
-        for k in range(n):
-            a = IKH[i, k]
-            if a != 0.0:
-                for j in range(n):
-                    A[i, j] += a * P[k, j]
+    A = _sparse_product(IKH, P)     # (I - K H) P
     KR = np.zeros((n, m))
     for i in range(n):
         for k in range(m):
@@ -368,13 +363,7 @@ def innovation_cov(H, P, R, nu):
     symmetric: its lower triangle mirrored); the quadratic form nan when S is not positive
     definite (its lower triangle read)."""
     m, n = H.shape
-    HP = np.zeros((m, n))
-    for i in range(m):
-        for k in range(n):
-            h = H[i, k]
-            if h != 0.0:
-                for j in range(n):
-                    HP[i, j] += h * P[k, j]
+    HP = _sparse_product(H, P)
     S = np.empty((m, m))
     for i in range(m):
         for j in range(i + 1):
