@@ -20,8 +20,10 @@ from transfer_alignment.ros import convert as C
 from transfer_alignment.ros.imu_fields import imu_fields_many
 
 FLOATS = st.floats(allow_nan=False, width=64)
-TEXT = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",),
-                             exclude_characters="\x00"), max_size=13)
+# ROS strings are C strings: no NUL inside, and UTF-8 (no lone surrogates).
+ROS_CHARACTERS = st.characters(codec="utf-8", exclude_categories=("Cs",),
+                               exclude_characters="\x00")
+TEXT = st.text(ROS_CHARACTERS, max_size=13)
 STAMPS = st.builds(lambda s, n: Time(sec=s, nanosec=n), st.integers(0, 2**31 - 1),
                    st.integers(0, 999_999_999))
 SETTINGS = settings(max_examples=60, deadline=None)
@@ -303,7 +305,7 @@ def test_diagnostics_encoding_round_trips(status, stamp, frame, statuses):
 
 
 @SETTINGS
-@given(STATUS, STAMPS, st.lists(st.tuples(TEXT | st.text(max_size=1100), TEXT | st.sampled_from(
+@given(STATUS, STAMPS, st.lists(st.tuples(TEXT | st.text(ROS_CHARACTERS, max_size=1100), TEXT | st.sampled_from(
     ["a" * 1023, "b" * 1024, "\u00e9" * 600, "%s", ""])), max_size=8))
 def test_a_status_made_of_texts_encodes_as_its_key_values(status, stamp, kvs):
     """cdr.DiagnosticStatus.from_texts (values packed by slices; long texts one by one)
