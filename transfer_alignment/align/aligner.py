@@ -118,7 +118,27 @@ _GAP_FACTOR = 1.8
 
 
 def _output_finite(out: AlignmentOutput) -> bool:
-    """Every number of an output finite (xi may be inf: the Kalman filter's)."""
+    """Every number of an output finite (xi may be inf: the Kalman filter's).  First their
+    sum, finite when every one is (a non-finite one makes it inf or nan); only when it is not
+    (a non-finite number, or finite ones beyond 1e308 in all) are they tested one by one."""
+    if math.isnan(out.xi):
+        return False
+    nav = out.nav
+    parts = [out.phi_enu, out.gyro_bias_flu, out.accel_bias_flu, out.phi_std,
+             out.gyro_bias_std_flu, out.accel_bias_std_flu, out.innovation, nav.q_flu_enu,
+             nav.v_enu, nav.gyro_flu]
+    for value, std in out.extra.values():
+        parts += [value, std]
+    total = nav.lat + nav.lon + nav.h + out.quality
+    for a in parts:
+        total += sum(a.tolist()) if type(a) is np.ndarray and a.ndim == 1 else np.sum(a)
+    if math.isfinite(total):
+        return True
+    return _output_finite_each(out)
+
+
+def _output_finite_each(out: AlignmentOutput) -> bool:
+    """:func:`_output_finite` number by number."""
     nav = out.nav
     parts = [out.phi_enu, out.gyro_bias_flu, out.accel_bias_flu, out.phi_std,
              out.gyro_bias_std_flu, out.accel_bias_std_flu, out.innovation, nav.q_flu_enu,

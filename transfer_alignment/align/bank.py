@@ -136,6 +136,8 @@ class ModelBank:
         self._t_epoch = s.t
         self.weights = np.full(len(self.loops), 1.0 / len(self.loops))
         self._rows = _common_rows([lp.layout for lp in self.loops])
+        #: per candidate, the index of the common rows' sub-matrix of S (np.ix_).
+        self._rows_ix = [np.ix_(r, r) for r in self._rows]
         self._master = SharedMaster()
         #: the candidates' residual averages (align/averaging.py), and whether they read the
         #: master at the same times (no candidate estimates a delay: every delay_s stays 0).
@@ -146,11 +148,11 @@ class ModelBank:
             # the samples held for all candidates at once (:meth:`observe_master`).
             lp._gyro_at = self._master.rate_at
         self._best = 0
+        #: :meth:`_blended`'s result of this epoch, and whether every candidate was
+        #: free-inertial when it was formed (then nothing it reads changes at later epochs:
+        #: no predict, no update, no weighing; it is kept until a restore or set_params).
         self._cache: tuple[dict, np.ndarray] | None = None
-        #: ((weights, candidate estimates) it was blended from, :meth:`_blend`'s result):
-        #: reused while they are the same objects (free-inertial: :meth:`~.loop.
-        #: ErrorStateLoop.estimates`).
-        self._fixed: tuple | None = None
+        self._cache_frozen = False
 
     # ---------------------------------------------------------------- the best candidate's
     @property
@@ -266,17 +268,18 @@ class ModelBank:
         """Every candidate's epoch with the same master; the weights updated from the
         likelihoods of their innovations; the most probable candidate's Epoch (the first
         failure, named, when one failed)."""
-        self._cache = None
+        if not self._cache_frozen:
+            self._cache = None
         self._t_epoch = t
         self._master.new_epoch()
         healthy = [lp.healthy for lp in self.loops]
         eps = [lp.epoch(t, m, gyro_m, timing) for lp in self.loops]
         weigh = m is not None and not self.free_inertial and not any(ep.coasted for ep in eps)
         ll = np.zeros(len(eps))
-        for i, (lp, r, ep) in enumerate(zip(self.loops, self._rows, eps)):
+        for i, (lp, r, ix, ep) in enumerate(zip(self.loops, self._rows, self._rows_ix, eps)):
             if weigh and not ep.failure:
                 try:
-                    ll[i] = gaussian_log_lik(lp.innovation[r], lp.innovation_cov[np.ix_(r, r)])
+                    ll[i] = gaussian_log_lik(lp.innovation[r], lp.innovation_cov[ix])
                 except np.linalg.LinAlgError as err:     # its P no longer a covariance
                     eps[i] = ep._replace(failure=("filter_failures_numerical", str(err)))
         for name, ep in zip(self.names, eps):
@@ -292,20 +295,25 @@ class ModelBank:
         return eps[self._best]
 
     def end_alignment(self) -> None:
-        self._cache = None
+        self._forget()
         for lp in self.loops:
             lp.end_alignment()
 
     def restore_healthy(self) -> bool:
-        self._cache = None
+        self._forget()
         return all([lp.restore_healthy() for lp in self.loops])
 
     def set_params(self, params: dict) -> None:
+        self._forget()
         self.params = params
         for lp, p in zip(self.loops, candidate_params(params).values()):
             lp.set_params(p)
 
     # ---------------------------------------------------------------- blended outputs
+    def _forget(self) -> None:
+        """Drop :meth:`_blended`'s result (the candidates' states are about to change)."""
+        self._cache, self._cache_frozen = None, False
+
     def _blended(self) -> tuple[dict, np.ndarray]:
         """The blended estimate fields (:meth:`_blend`) and the best candidate's SI standard
         deviations with the blended attitude, gyro and accelerometer blocks."""
@@ -313,15 +321,13 @@ class ModelBank:
             return self._cache
         sds = [lp.std_si() for lp in self.loops]
         ests = [lp.estimates(sd) for lp, sd in zip(self.loops, sds)]
-        key = (self.weights, *ests)
-        if self._fixed is None or not all(a is b for a, b in zip(self._fixed[0], key)):
-            self._fixed = key, self._blend(ests)
-        fields, sd_blocks = self._fixed[1]
-        sd = sds[self._best].copy()
+        fields, sd_blocks = self._blend(ests)
+        sd = sds[self._best]                  # std_si's copy
         L = self.layout
         for block, value in zip((L.attitude, L.gyro_drift, L.accel_bias), sd_blocks):
             sd[block] = value
         self._cache = fields, sd
+        self._cache_frozen = all(lp.free_inertial for lp in self.loops)
         return self._cache
 
     def _blend(self, ests: list[dict]) -> tuple[dict, tuple]:

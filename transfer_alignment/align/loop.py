@@ -122,6 +122,7 @@ class ErrorStateLoop:
         # Nominal installation used by the measurement (updated by feedback of the extra states).
         self._C_mount_flu = self._C_mount_configured_flu
         self._lever_arm_m = np.asarray(p["lever_arm_m"], dtype=float)
+        self._rx: tuple = (None, None)          # (lever arm, [r x]) of _lever_arm_cov
         #: master read at slave stamp + this (s): the fed-back delay estimate.
         self.delay_s = 0.0
         self._gyro_comp_rfu = [0.0, 0.0, 0.0]
@@ -405,9 +406,12 @@ class ErrorStateLoop:
         """ENU covariance of the lever-arm velocity C_m (w x r) from the master rate
         covariance (:attr:`master_gyro_cov`): C_m [r x] G [r x]^T C_m^T; None without one."""
         r = self._lever_arm_m
-        if self.master_gyro_cov is None or not r.any():
+        if self._rx[0] is not r:                    # [r x] (None for r = 0) once per r
+            self._rx = r, (np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]],
+                                     [-r[1], r[0], 0.0]]) if r.any() else None)
+        rx = self._rx[1]
+        if self.master_gyro_cov is None or rx is None:
             return None
-        rx = np.array([[0.0, -r[2], r[1]], [r[2], 0.0, -r[0]], [-r[1], r[0], 0.0]])
         A = C_m_flu @ rx
         return A @ np.asarray(self.master_gyro_cov, float).reshape(3, 3) @ A.T
 
