@@ -195,3 +195,36 @@ def test_live_node_publishes_the_weights(ros_context, make_node):
     finally:
         executor.shutdown()
         node.destroy_node()
+
+
+def test_free_inertial_bank_keeps_its_blend_and_it_is_the_recomputed_one():
+    """Once every candidate is free-inertial the bank keeps its blended estimates across the
+    epochs (ModelBank._blended): at every later epoch they equal a recomputation from the
+    candidates, and a restore drops them."""
+    flight = _flight(False)
+    p = {**installation_params(flight.truth), "mounting_rpy_deg": [0.0, 0.0, 0.0],
+         "model": "auto", "align_duration_s": 20.0}
+    al = Aligner(p)
+    checked = 0
+    for kind, sample in flight_events(flight):
+        outs = getattr(al, "add_" + kind)(sample)
+        if not outs or al.loop is None:
+            continue
+        if not al.loop.free_inertial:
+            assert not al.loop._cache_frozen      # formed again at every aligning epoch
+            continue
+        loop = al.loop
+        kept = loop._blended()
+        assert loop._cache_frozen
+        loop._forget()
+        fields, sd = loop._blended()
+        assert sd.tobytes() == kept[1].tobytes()
+        for name in ("phi_enu", "phi_std", "gyro_bias_flu", "accel_bias_std_flu"):
+            assert fields[name].tobytes() == kept[0][name].tobytes()
+        assert loop._blended()[1] is sd           # kept again
+        checked += 1
+        if checked == 50:
+            break
+    assert checked == 50
+    loop.restore_healthy()
+    assert loop._cache is None and not loop._cache_frozen

@@ -415,3 +415,28 @@ def test_covariance_memo_gives_the_direct_results_and_tells_signed_zeros_apart()
         np.testing.assert_array_equal(att, want_att)
         np.testing.assert_array_equal(vel, R @ want_vel @ R.T)
         assert not att.flags.writeable
+
+
+def test_process_noise_memo_gives_the_direct_results_per_tuple_and_keeps_its_arrays():
+    """The rotated covariances of tuples are formed once per tuple object (align/noise.py):
+    every call gives the bits of the direct computation (lists and arrays are not memoised),
+    an equal tuple with a signed zero its own, and the shared arrays are read-only."""
+    from transfer_alignment.align import noise
+
+    p = P.validate({"noise_source": "messages"})
+    g = (1e-9, 2e-10, 0.0, 2e-10, 2e-9, 0.0, 0.0, 0.0, 3e-9)
+    a = (4e-6, 0.0, 1e-7, 0.0, 5e-6, 0.0, 1e-7, 0.0, 6e-6)
+    signed = tuple(-v if v == 0.0 else v for v in g)
+    for _ in range(3):
+        for gyro, accel in ((g, a), (signed, a), (g, list(a)), (np.array(g), a)):
+            Q, src = process_noise(p, accel, gyro, 0.005)
+            want = np.diag([(p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665) ** 2] * 3
+                           + [(p["gyro_noise_deg_rt_h"] * DEG / 60.0) ** 2] * 3)
+            for i, cov in ((0, accel), (3, gyro)):
+                want[i:i + 3, i:i + 3] = noise._rotate_flu_cov(cov) * 0.005
+            assert src == "messages" and Q.tobytes() == want.tobytes()
+            Q[0, 0] = 1.0                       # the caller's: the memo's Qc unchanged
+    assert noise._flu_cov_rfu(signed).tobytes() == noise._rotate_flu_cov(signed).tobytes()
+    assert noise._flu_cov_rfu(signed) is not noise._flu_cov_rfu(g)
+    assert not noise._flu_cov_rfu(g).flags.writeable
+    assert noise._flu_cov_rfu(g) is noise._flu_cov_rfu(g)

@@ -475,3 +475,51 @@ def test_robustness_parameters_refused_at_start_and_live_naming_them(name, value
 def test_the_known_clock_offset_is_fixed_after_start_up():
     with pytest.raises(P.ParameterError, match="master_clock_offset_s.*restart"):
         Aligner().set_params({"master_clock_offset_s": 1.0})
+
+
+def test_the_output_finite_test_agrees_with_the_number_by_number_test():
+    """aligner._output_finite (a sum first) against _output_finite_each on outputs with a
+    nan, an inf, numbers whose sum overflows (all finite) and an inf xi (the Kalman filter's)."""
+    from transfer_alignment.align import aligner as A
+    from transfer_alignment.align.types import AlignmentOutput, NavSolution
+
+    rng = np.random.default_rng(5)
+
+    def output():
+        v = lambda n=3: rng.normal(size=n)  # noqa: E731
+        nav = NavSolution(1.0, v(4), v(), 0.6, 0.2, 300.0, v())
+        return AlignmentOutput(1.0, AlignmentState.ALIGNING, v(), v(), v(), v(), v(), v(), 2.0,
+                               v(6), nav, extra={"mounting_rad_flu": (v(), v()),
+                                                 "master_latency_s": (0.01, 0.002)},
+                               quality=0.5)
+
+    def at(out, k):
+        """The k-th number array of ``out`` (k < 14) and its index to change."""
+        arrays = [out.phi_enu, out.gyro_bias_flu, out.accel_bias_flu, out.phi_std,
+                  out.gyro_bias_std_flu, out.accel_bias_std_flu, out.innovation,
+                  out.nav.q_flu_enu, out.nav.v_enu, out.nav.gyro_flu,
+                  *out.extra["mounting_rad_flu"]]
+        return arrays[k % len(arrays)]
+
+    seen = {True: 0, False: 0}
+    for k in range(40):
+        out = output()
+        bad = [math.nan, math.inf, -math.inf, 1e308][k % 4]
+        if k % 5 == 4:
+            out.nav.h = bad
+        elif k % 7 == 6:
+            out.extra["master_latency_s"] = (bad, 0.0)
+        else:
+            a = at(out, k)
+            a[k % a.size] = bad
+            if bad == 1e308:
+                a[(k + 1) % a.size] = 1e308       # finite, their sum is not
+        want = A._output_finite_each(out)
+        assert A._output_finite(out) is want
+        seen[want] += 1
+    assert seen[True] and seen[False]
+    out = output()
+    out.xi = math.inf
+    assert A._output_finite(out) and A._output_finite_each(out)
+    out.xi = math.nan
+    assert not A._output_finite(out) and not A._output_finite_each(out)

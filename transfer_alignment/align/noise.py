@@ -15,32 +15,42 @@ from .units import DEG
 _RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 
 
-#: :func:`_flu_cov_rfu` of the latest covariances given as tuples (the messages' covariances
-#: rarely change), and the parameter Qc of the latest (vrw, arw); at most _MEMO_MAX each.
-_ROTATED: dict[tuple, np.ndarray] = {}
+#: :func:`_flu_cov_rfu` of the covariances given as tuples, by identity (id -> (the tuple,
+#: its result): the tuple held, so that its id stays its own; the intake gives the same tuple
+#: for the same covariance, ros/convert.py), and the parameters' Qc by (vrw, arw); each
+#: emptied when it holds _MEMO_MAX.
+_ROTATED: dict[int, tuple] = {}
 _QC: dict[tuple, np.ndarray] = {}
 _MEMO_MAX = 64
 
 
-def _memo(memo: dict, key, make):
-    """``memo[key]``, made by ``make()`` when missing (the memo emptied when full)."""
-    value = memo.get(key)
-    if value is None:
-        if len(memo) >= _MEMO_MAX:
-            memo.clear()
-        value = memo[key] = make()
-    return value
-
-
 def _flu_cov_rfu(cov9) -> np.ndarray:
-    """A 3x3 covariance given row-major in FLU (9 values) in RFU axes (a tuple's once: the
+    """A 3x3 covariance given row-major in FLU (9 values) in RFU axes (once per tuple: the
     array returned is shared, never change it in place)."""
-    if type(cov9) is tuple:
-        return _memo(_ROTATED, cov9, lambda: _rotate_flu_cov(cov9))
-    return _rotate_flu_cov(cov9)
+    if type(cov9) is not tuple:
+        return _rotate_flu_cov(cov9)
+    known = _ROTATED.get(id(cov9))
+    if known is None or known[0] is not cov9:
+        if len(_ROTATED) >= _MEMO_MAX:
+            _ROTATED.clear()
+        rotated = _rotate_flu_cov(cov9)
+        rotated.flags.writeable = False
+        known = _ROTATED[id(cov9)] = cov9, rotated
+    return known[1]
+
+
+def _parameter_qc(vrw: float, arw: float) -> np.ndarray:
+    """diag(vrw^2 x 3, arw^2 x 3), a new array each call (formed once per pair)."""
+    Qc = _QC.get((vrw, arw))
+    if Qc is None:
+        if len(_QC) >= _MEMO_MAX:
+            _QC.clear()
+        Qc = _QC[vrw, arw] = np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
+    return Qc.copy()
 
 
 def _rotate_flu_cov(cov9) -> np.ndarray:
+    """:func:`_flu_cov_rfu` itself."""
     c = np.asarray(cov9, dtype=float).reshape(3, 3)
     return _RFU_FLU @ c @ _RFU_FLU.T
 
@@ -52,7 +62,7 @@ def process_noise(p: dict, accel_cov=None, gyro_cov=None, dt_s: float = 0.0):
     ``dt_s`` (s) is the noise density squared (sigma^2 dt = N^2); else the parameters."""
     vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
     arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
-    Qc = _memo(_QC, (vrw, arw), lambda: np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)).copy()
+    Qc = _parameter_qc(vrw, arw)
     used = []
     if p["noise_source"] == "messages" and dt_s > 0.0:
         for i, cov in ((0, accel_cov), (3, gyro_cov)):
