@@ -355,7 +355,7 @@ def test_master_rate_covariance_enters_the_velocity_through_the_lever_arm():
     r = np.array([3.0, -2.0, 0.5])
     G = _spd(1e-6)
     C_m = Rotation.from_euler("ZYX", [120.0, 4.0, 15.0], degrees=True).as_matrix()
-    loop = SimpleNamespace(_lever_arm_m=r, master_gyro_cov=tuple(G.ravel()))
+    loop = SimpleNamespace(_lever_arm_m=r, master_gyro_cov=tuple(G.ravel()), _rx=(None, None))
     cov = ErrorStateLoop._lever_arm_cov(loop, C_m)
     m = _master()
     w0 = np.array([0.1, -0.05, 0.2])
@@ -363,8 +363,12 @@ def test_master_rate_covariance_enters_the_velocity_through_the_lever_arm():
                   for dw in rng.multivariate_normal(np.zeros(3), G, size=20_000)])
     np.testing.assert_allclose(cov, np.cov(v.T), rtol=0.05, atol=0.05 * np.abs(cov).max())
     assert ErrorStateLoop._lever_arm_cov(SimpleNamespace(_lever_arm_m=np.zeros(3),
-                                                         master_gyro_cov=loop.master_gyro_cov),
-                                         C_m) is None
+                                                         master_gyro_cov=loop.master_gyro_cov,
+                                                         _rx=(None, None)), C_m) is None
+    # [r x] formed once per lever-arm array: a new array (feedback) forms it again.
+    assert ErrorStateLoop._lever_arm_cov(loop, C_m).tobytes() == cov.tobytes()
+    loop._lever_arm_m = 2.0 * r
+    np.testing.assert_allclose(ErrorStateLoop._lever_arm_cov(loop, C_m), 4.0 * cov, rtol=1e-12)
     p = P.validate({"installation_velocity_noise_m_s": 0.02})
     R, _ = measurement_noise(p, PAPER12, _master(vel_cov=np.zeros((3, 3)) + 1e-6 * np.eye(3)),
                              np.eye(3), cov)
@@ -440,3 +444,20 @@ def test_process_noise_memo_gives_the_direct_results_per_tuple_and_keeps_its_arr
     assert noise._flu_cov_rfu(signed) is not noise._flu_cov_rfu(g)
     assert not noise._flu_cov_rfu(g).flags.writeable
     assert noise._flu_cov_rfu(g) is noise._flu_cov_rfu(g)
+
+
+def test_parameter_noise_memo_gives_a_fresh_copy_of_the_direct_matrix():
+    """measurement_noise's parameter R (and process_noise's Qc) are formed once per
+    parameters and copied out: changing one returned leaves the next unchanged."""
+    for model in ("paper12", "full15"):
+        lay = aug.layout(model)
+        for v_std, a_deg in ((0.05, 0.02), (0.1, 0.02), (0.05, 0.5)):
+            p = P.validate({"velocity_noise_m_s": v_std, "attitude_noise_deg": a_deg})
+            for _ in range(2):
+                R, src = measurement_noise(p, lay)
+                want = aug.measurement_noise(lay, v_std, a_deg * DEG)
+                assert src == "parameters" and R.tobytes() == want.tobytes()
+                R[0, 0] = -1.0
+                Q, _ = process_noise(p)
+                Q[0, 0] = -1.0
+            assert process_noise(p)[0][0, 0] > 0.0

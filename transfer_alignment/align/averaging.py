@@ -123,11 +123,13 @@ class MasterAverage:
         numpy residual of one) where the compiled one cannot be formed."""
         held = self.held
         n = len(held)
-        q_s, v_s = np.empty((n, 4)), np.empty((n, 3))
-        q_m, v_m, w_m = np.empty((n, 4)), np.empty((n, 3)), np.empty((n, 3))
+        masters, qs, vs = zip(*held)
+        q_s, v_s = np.array(qs, dtype=float), np.array(vs, dtype=float)
+        q_m = np.array([m.q_flu_enu for m in masters], dtype=float)
+        v_m = np.array([m.v_enu for m in masters], dtype=float)
+        w_m = np.empty((n, 3))
         own = None
-        for k, (m, q, v) in enumerate(held):
-            q_s[k], v_s[k], q_m[k], v_m[k] = q, v, m.q_flu_enu, m.v_enu
+        for k, m in enumerate(masters):
             rate = rate_at(m.t)
             if rate is None:
                 own = slave_rate() if own is None else own

@@ -21,6 +21,8 @@ _RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
 #: emptied when it holds _MEMO_MAX.
 _ROTATED: dict[int, tuple] = {}
 _QC: dict[tuple, np.ndarray] = {}
+#: the parameters' R by (rows, velocity rows, velocity noise, attitude noise), copied out.
+_R: dict[tuple, np.ndarray] = {}
 _MEMO_MAX = 64
 
 
@@ -39,14 +41,15 @@ def _flu_cov_rfu(cov9) -> np.ndarray:
     return known[1]
 
 
-def _parameter_qc(vrw: float, arw: float) -> np.ndarray:
-    """diag(vrw^2 x 3, arw^2 x 3), a new array each call (formed once per pair)."""
-    Qc = _QC.get((vrw, arw))
-    if Qc is None:
-        if len(_QC) >= _MEMO_MAX:
-            _QC.clear()
-        Qc = _QC[vrw, arw] = np.diag([vrw ** 2] * 3 + [arw ** 2] * 3)
-    return Qc.copy()
+def _memo(table: dict, key: tuple, make) -> np.ndarray:
+    """A copy of ``table[key]``, made by ``make()`` when missing (the table emptied when it
+    holds _MEMO_MAX)."""
+    value = table.get(key)
+    if value is None:
+        if len(table) >= _MEMO_MAX:
+            table.clear()
+        value = table[key] = make()
+    return value.copy()
 
 
 def _rotate_flu_cov(cov9) -> np.ndarray:
@@ -62,7 +65,7 @@ def process_noise(p: dict, accel_cov=None, gyro_cov=None, dt_s: float = 0.0):
     ``dt_s`` (s) is the noise density squared (sigma^2 dt = N^2); else the parameters."""
     vrw = p["accel_noise_ug_rt_hz"] * 1e-6 * 9.80665      # m/s^2/sqrt(Hz)
     arw = p["gyro_noise_deg_rt_h"] * DEG / 60.0            # rad/sqrt(s)
-    Qc = _parameter_qc(vrw, arw)
+    Qc = _memo(_QC, (vrw, arw), lambda: np.diag([vrw ** 2] * 3 + [arw ** 2] * 3))
     used = []
     if p["noise_source"] == "messages" and dt_s > 0.0:
         for i, cov in ((0, accel_cov), (3, gyro_cov)):
@@ -92,7 +95,9 @@ def measurement_noise(p: dict, layout: aug.Layout, m: MasterAt | None = None,
     ``installation_attitude_noise_deg`` squared.  Each block the messages do not give:
     ``velocity_noise_m_s`` / ``attitude_noise_deg``.  ``n_mean`` master samples averaged
     (align/averaging.py): the master's and lever-arm covariances over it, not the installation's."""
-    R = aug.measurement_noise(layout, p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG)
+    v_std, a_std = p["velocity_noise_m_s"], p["attitude_noise_deg"] * DEG
+    R = _memo(_R, (layout.n_meas, layout.meas_velocity.stop, v_std, a_std),
+              lambda: aug.measurement_noise(layout, v_std, a_std))
     used = []
     if p["noise_source"] == "messages" and m is not None:
         rv, ra = layout.meas_velocity, layout.meas_attitude
