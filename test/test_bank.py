@@ -228,3 +228,35 @@ def test_free_inertial_bank_keeps_its_blend_and_it_is_the_recomputed_one():
     assert checked == 50
     loop.restore_healthy()
     assert loop._cache is None and not loop._cache_frozen
+
+
+def test_the_blend_laid_end_to_end_is_each_quantitys_own_blend():
+    """ModelBank._blend blends every quantity in one call: each field (and each common extra
+    state) has the bits of bank.blend of that quantity alone, the others the best's."""
+    flight = _flight(True)
+    p = {**installation_params(flight.truth), "mounting_rpy_deg": [0.0, 0.0, 0.0],
+         "model": "auto", "bank_models": "full15,full21,mount15,flex21"}
+    al = Aligner(p)
+    checked = 0
+    for kind, sample in flight_events(flight):
+        if not getattr(al, "add_" + kind)(sample) or al.loop is None:
+            continue
+        b = al.loop
+        ests = [lp.estimates(lp.std_si()) for lp in b.loops]
+        fields, _ = b._blend(ests)
+        for v, s in bank._PAIRS:
+            x, sd = bank.blend(b.weights, [e[v] for e in ests], [e[s] for e in ests])
+            assert fields[v].tobytes() == x.tobytes() and fields[s].tobytes() == sd.tobytes()
+        assert set(fields["extra"]) == set(ests[b._best]["extra"])
+        for k, (value, std) in fields["extra"].items():
+            if all(k in e["extra"] for e in ests):
+                x, sd = bank.blend(b.weights, [e["extra"][k][0] for e in ests],
+                                   [e["extra"][k][1] for e in ests])
+                assert np.asarray(value).tobytes() == x.tobytes(), k
+                assert np.asarray(std).tobytes() == sd.tobytes(), k
+            else:
+                assert value is ests[b._best]["extra"][k][0], k
+        checked += 1
+        if checked == 30:
+            break
+    assert checked == 30 and "flexure_rad_flu" in fields["extra"] and b.names[b._best]

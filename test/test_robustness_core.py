@@ -523,3 +523,27 @@ def test_the_output_finite_test_agrees_with_the_number_by_number_test():
     assert A._output_finite(out) and A._output_finite_each(out)
     out.xi = math.nan
     assert not A._output_finite(out) and not A._output_finite_each(out)
+
+
+@pytest.mark.parametrize("spoil", ["velocity", "longitude", "height", "attitude", "huge"])
+def test_the_navigation_finite_test_names_each_non_finite_part(spoil):
+    """ErrorStateLoop.nav_finite (a sum) false for a nan or inf in any part of the slave
+    navigation, true for a finite one, also with magnitudes far beyond a flight's."""
+    slave, master = stationary_events(2.0)
+    al = Aligner({"model": "full15"})
+    al.run(merged(slave, master))
+    sins = al.loop.sins
+    assert al.loop.nav_finite()
+    lat, lon, h = sins.lat, sins.lon, sins.h
+    if spoil == "velocity":
+        sins.set_velocity([0.0, math.nan, 0.0])
+    elif spoil == "longitude":
+        sins.set_position(lat, math.inf, h)
+    elif spoil == "height":
+        sins.set_vertical(-math.inf, 0.0)
+    elif spoil == "attitude":
+        sins.correct_attitude([math.nan, 0.0, 0.0])
+    else:
+        sins.set_velocity([1e150, -1e150, 1e100])
+        sins.set_position(lat, lon, 1e300)
+    assert al.loop.nav_finite() is (spoil == "huge")

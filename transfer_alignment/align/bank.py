@@ -44,6 +44,16 @@ from ..nav import attitude as att
 #: Lowest weight of a candidate.
 WEIGHT_FLOOR = 1e-3
 
+#: (value, std) fields of every candidate's estimates that the bank blends.
+_PAIRS = (("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
+          ("accel_bias_flu", "accel_bias_std_flu"))
+
+
+def _numbers(v) -> list:
+    """The numbers of an estimate (a vector or a scalar) as a flat list of floats."""
+    return v.tolist() if type(v) is np.ndarray and v.ndim == 1 else np.ravel(v).tolist()
+
+
 def candidate_params(params: dict) -> dict[str, dict]:
     """Candidate name -> its parameters (``params`` with ``model`` replaced)."""
     return {name: {**params, "model": name} for name in P.bank_candidates(params)}
@@ -153,6 +163,8 @@ class ModelBank:
         #: no predict, no update, no weighing; it is kept until a restore or set_params).
         self._cache: tuple[dict, np.ndarray] | None = None
         self._cache_frozen = False
+        #: :meth:`_blend`'s (common extra states, spans of the blended quantities), once.
+        self._plan: tuple | None = None
 
     # ---------------------------------------------------------------- the best candidate's
     @property
@@ -335,30 +347,36 @@ class ModelBank:
         estimates` ``ests`` (the best candidate's extra states where not every candidate has
         them) and the SI std blocks (attitude, gyro drift, accelerometer bias) in the best
         candidate's layout."""
-        pairs = [("phi_enu", "phi_std"), ("gyro_bias_flu", "gyro_bias_std_flu"),
-                 ("accel_bias_flu", "accel_bias_std_flu")]
-        common = sorted(set.intersection(*(set(e["extra"]) for e in ests)))
+        if self._plan is None:
+            # The extra states every candidate has, and where each blended quantity lies
+            # (start, size, shape) in a candidate's row: fixed by the layouts.
+            common = sorted(set.intersection(*(set(e["extra"]) for e in ests)))
+            first = ests[0]
+            spans, i = [], 0
+            for m in [first[v] for v, _ in _PAIRS] + [first["extra"][k][0] for k in common]:
+                spans.append((i, np.size(m), np.shape(m)))
+                i += np.size(m)
+            self._plan = common, spans
+        common, spans = self._plan
         # (mean, std) of every blended quantity of each candidate, blended in one call laid
         # end to end (element by element the same arithmetic as one call each).
-        per = [[(e[v], e[s]) for v, s in pairs] + [e["extra"][k] for k in common] for e in ests]
-        sizes = [np.size(m) for m, _ in per[0]]
-        means, stds = np.empty((len(ests), sum(sizes))), np.empty((len(ests), sum(sizes)))
-        for row, c in enumerate(per):
-            i = 0
-            for (m, sd), k in zip(c, sizes):
-                means[row, i:i + k], stds[row, i:i + k] = m, sd
-                i += k
+        means, stds = [], []
+        for e in ests:
+            extra = e["extra"]
+            row_m, row_s = [], []
+            for m, sd in [(e[v], e[s]) for v, s in _PAIRS] + [extra[k] for k in common]:
+                row_m += _numbers(m)
+                row_s += _numbers(sd)
+            means.append(row_m)
+            stds.append(row_s)
         x, sd = blend(self.weights, means, stds)
-        blended, i = [], 0
-        for (m, _), k in zip(per[0], sizes):
-            shape = np.shape(m)
-            blended.append((x[i:i + k].reshape(shape)[()], sd[i:i + k].reshape(shape)[()]))
-            i += k
+        blended = [(x[i:i + k].reshape(shape)[()], sd[i:i + k].reshape(shape)[()])
+                   for i, k, shape in spans]
         fields = {}
-        for (v, s), (mean, std) in zip(pairs, blended):
+        for (v, s), (mean, std) in zip(_PAIRS, blended):
             fields[v], fields[s] = mean, std
         extra = dict(ests[self._best]["extra"])
-        extra.update(zip(common, blended[len(pairs):]))
+        extra.update(zip(common, blended[len(_PAIRS):]))
         fields["extra"] = extra
         L = self.layout
         acc = np.abs(att.flu_to_rfu(fields["accel_bias_std_flu"]))

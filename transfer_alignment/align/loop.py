@@ -279,10 +279,11 @@ class ErrorStateLoop:
                                     self.params["attitude_measurement"])[0]
 
     def nav_finite(self) -> bool:
-        """The strapdown's attitude, velocity and position all finite."""
+        """The strapdown's attitude, velocity and position all finite (their sum: inf or nan
+        when one is not, and for finite ones only beyond 1e308)."""
         sins = self.sins
-        q, v = sins.q, sins.v_enu
-        return math.isfinite(sins.lat + sins.lon + sins.h + float(v @ v) + float(q @ q))
+        return math.isfinite(sins.lat + sins.lon + sins.h + sum(sins.v_enu.tolist())
+                             + sum(sins.q.tolist()))
 
     def epoch(self, t: float, m: MasterAt | None, gyro_m: tuple[float, float, float] | None,
               timing: tuple | None = None) -> Epoch:
