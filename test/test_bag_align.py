@@ -92,7 +92,7 @@ def test_the_demo_bag_is_small_and_self_contained(demo):
 def test_the_demo_params_file_holds_the_whole_table_and_the_flights_installation(demo):
     """Regenerate it with ``make.write_params(bag, make.load_truth(bag / 'truth.npz'))``."""
     from transfer_alignment.align.params import PARAMETERS
-    from transfer_alignment.ros.parameters import read_params_file
+    from transfer_alignment.ros.node_params import read_params_file
 
     bag, _, _, truth = demo
     values = read_params_file(bag / make.PARAMS_FILE)

@@ -8,6 +8,7 @@ from rcl_interfaces.msg import ParameterType
 from rclpy.parameter import Parameter
 
 from transfer_alignment.align import params as P
+from transfer_alignment.ros import node_params as NP
 from transfer_alignment.ros import parameters as RP
 
 CONFIG = Path(__file__).resolve().parents[1] / "config" / "alignment.yaml"
@@ -172,7 +173,7 @@ def test_params_file_written_from_values_is_read_back_by_rcl(make_node, tmp_path
     RP.write_params_file(path, changed)
     _, prm = _node(make_node, "--params-file", str(path))
     assert prm.aligner_values == P.validate(changed)
-    assert P.validate(RP.read_params_file(path)) == P.validate(changed)
+    assert P.validate(NP.read_params_file(path)) == P.validate(changed)
 
 
 def test_read_params_file_follows_rcl_node_patterns(tmp_path):
@@ -182,15 +183,15 @@ def test_read_params_file_follows_rcl_node_patterns(tmp_path):
         "/**/alignment:\n  ros__parameters:\n    zeta: 4.0\n    qos:\n      depth: 5\n"
         "/other/alignment:\n  ros__parameters:\n    xi: 9.0\n"
         "/*/alignment:\n  ros__parameters:\n    sigma: 7.0\n")
-    assert RP.read_params_file(path) == {"xi": 2.0, "zeta": 3.0}
-    assert RP.read_params_file(path, "/alignment") == {"xi": 2.0, "zeta": 4.0, "qos.depth": 5}
-    assert RP.read_params_file(path, "/left/alignment") == {
+    assert NP.read_params_file(path) == {"xi": 2.0, "zeta": 3.0}
+    assert NP.read_params_file(path, "/alignment") == {"xi": 2.0, "zeta": 4.0, "qos.depth": 5}
+    assert NP.read_params_file(path, "/left/alignment") == {
         "xi": 2.0, "zeta": 4.0, "qos.depth": 5, "sigma": 7.0}
-    assert RP.read_params_file(path, "/other/alignment")["xi"] == 9.0
+    assert NP.read_params_file(path, "/other/alignment")["xi"] == 9.0
     bad = tmp_path / "bad.yaml"
     bad.write_text("xi: 1.0\n")
     with pytest.raises(ValueError, match="ros__parameters"):
-        RP.read_params_file(bad)
+        NP.read_params_file(bad)
 
 
 def test_descriptor_types_follow_the_table_kinds():

@@ -13,7 +13,7 @@ from sensor_msgs.msg import Imu, NavSatFix
 from test_ros_convert import C_flu_enu, C_frd_ned
 from transfer_alignment.nav import attitude as att
 from transfer_alignment.ros import convert as C
-from transfer_alignment.ros.intake import FRAME_PARAMETERS
+from transfer_alignment.ros.node_params import FRAME_PARAMETERS
 from transfer_alignment.ros.sources import (MASTER, SLAVE, SimSource, TopicSource,
                                             bridge_parameters)
 

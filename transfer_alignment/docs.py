@@ -36,7 +36,7 @@ def parameters_markdown(params=PARAMETERS) -> str:
 def node_parameters_markdown() -> str:
     """Each node's own parameters (frames shared by all nodes first), one table per node."""
     from transfer_alignment.ros.config import node_sections
-    from transfer_alignment.ros.intake import FRAME_PARAMETERS
+    from transfer_alignment.ros.node_params import FRAME_PARAMETERS
 
     parts = [f"Every node (`/**`): frame names\n\n{parameters_markdown(FRAME_PARAMETERS)}"]
     for key, params in node_sections().items():

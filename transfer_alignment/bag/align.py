@@ -59,8 +59,7 @@ def load_parameters(params_file: str | None, overrides: Mapping[str, Any]
     the file it is ignored (other nodes of the graph may share the file) and returned."""
     from transfer_alignment.align import params as P
     from transfer_alignment.align.params import ParameterError
-    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
-    from transfer_alignment.ros.parameters import ROS_BUILTIN, read_params_file
+    from transfer_alignment.ros.node_params import NODE_PARAMETERS, ROS_BUILTIN, read_params_file
 
     aligner_names = {p.name for p in P.PARAMETERS}
     node_params = {p.name: p for p in NODE_PARAMETERS}
@@ -282,7 +281,7 @@ def align_bag(input_bag: str | Path, output: str | Path, params: Mapping[str, An
     from transfer_alignment.align import params as P
     from transfer_alignment.align.aligner import Aligner
     from transfer_alignment.align.shadow import SideBySide, parse_shadow_filters
-    from transfer_alignment.ros.alignment_node import NODE_PARAMETERS
+    from transfer_alignment.ros.node_params import NODE_PARAMETERS
     from transfer_alignment.ros.convert import MessageTypes
     from transfer_alignment.ros.intake import MessageIntake
     from transfer_alignment.ros.outputs import (MODEL_WEIGHTS_TOPIC, MOUNTING_TOPICS,

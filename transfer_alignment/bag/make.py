@@ -183,7 +183,7 @@ def make_bag(scenario, seed: int | None, output: str | Path, storage: str = "mca
     Returns (the bag path, the truth, the number of messages)."""
     from transfer_alignment.align.types import NavSolution
     from transfer_alignment.ros import convert as C
-    from transfer_alignment.ros.intake import INTAKE_PARAMETERS
+    from transfer_alignment.ros.node_params import INTAKE_PARAMETERS
     from transfer_alignment.ros.qos import sensor_publisher_qos
     from transfer_alignment.sim import load_scenario, simulate
 

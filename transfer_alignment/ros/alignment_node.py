@@ -40,35 +40,18 @@ from sensor_msgs.msg import Imu, NavSatFix
 from std_srvs.srv import Trigger
 
 from transfer_alignment.align.shadow import SideBySide, parse_shadow_filters
-from transfer_alignment.align.params import Param
 from transfer_alignment.align.types import AlignmentOutput, AlignmentState
 
 from .diagnostics import DiagnosticsPublisher, status, status_name
-from .intake import (INTAKE_PARAMETERS, MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
+from .intake import (MASTER_FIX, MASTER_IMU, MASTER_ODOMETRY, SLAVE_IMU,
                      MessageIntake)
 from .outputs import (MODEL_WEIGHTS_TOPIC, MOUNTING_TOPICS, OUTPUT_TOPICS, SHADOW_FIELDS,
                       OutputBuilder, has_mounting, model_weights_msg, shadow_topics)
 from .parameters import NodeParameters
-from .qos import SENSOR_DEPTH, input_qos, output_qos
-from .runtime import EXECUTOR_PARAMETER, run_node
+from .node_params import NODE_PARAMETERS
+from .qos import input_qos, output_qos
+from .runtime import run_node
 from .wire import CDR_TYPES, WirePublisher, raw_subscription
-
-#: The node's own parameters (beside the aligner's table).
-NODE_PARAMETERS: tuple[Param, ...] = (
-    *INTAKE_PARAMETERS,
-    Param("diagnostics_period_s", 1.0, "float", "period of the /diagnostics array, s (node "
-          "clock)", 0.01, 3600.0),
-    Param("input_queue_depth", SENSOR_DEPTH, "int", "keep-last depth of each input "
-          "subscription: messages a busy node can fall behind before the oldest are dropped "
-          "(raise it for recordings played faster than real time)", 1, 100000),
-    Param("stale_after_s", 3.0, "float", "/diagnostics reports WAITING / STALE when no "
-          "alignment output came for this long, s (node clock); 0 never", 0.0, 3600.0),
-    Param("shadow_filters", "", "str", "filters to run side by side with the main one on the "
-          "same input stream, comma-separated (e.g. 'kf,hinf'): each publishes its estimates "
-          "under alignment/<filter>/ (misalignment, gyro_bias, accel_bias, xi) and costs as "
-          "much CPU as the main one; the contract's outputs stay the main filter's"),
-    EXECUTOR_PARAMETER,
-)
 
 #: The inputs without which nothing is aligned.
 REQUIRED_INPUTS = (SLAVE_IMU, MASTER_ODOMETRY, MASTER_FIX)

@@ -12,8 +12,7 @@ from typing import Sequence
 
 from transfer_alignment.align.params import PARAMETERS, Param
 
-from .alignment_node import NODE_PARAMETERS
-from .intake import FRAME_PARAMETERS
+from .node_params import FRAME_PARAMETERS, NODE_PARAMETERS
 from .parameters import params_file_text
 from .sources import MASTER, SLAVE, bridge_parameters
 

@@ -30,11 +30,11 @@ from collections import OrderedDict
 from typing import Any, Mapping
 
 from transfer_alignment.align.aligner import Aligner
-from transfer_alignment.align.params import Param
 from transfer_alignment.align.types import AlignmentOutput, ImuSample
 
 from . import convert as C
 from .diagnostics import InputCounters
+from .node_params import INTAKE_PARAMETERS
 
 SLAVE_IMU = "slave/imu"
 MASTER_ODOMETRY = "master/odometry"
@@ -47,34 +47,6 @@ _new_tuple = tuple.__new__
 
 #: Odometry or fix messages held while waiting for their partner (1 s at 100 Hz).
 PAIR_BUFFER = 100
-
-#: The graph's frame names, declared by every node (the bridges publish in them, the alignment
-#: node writes its outputs in them and, with ``frame_id_check`` strict, expects them on its
-#: inputs).
-FRAME_PARAMETERS: tuple[Param, ...] = (
-    Param("world_frame", "enu", "str", "local ENU world frame: frame of slave/odometry; with "
-          "frame_id_check strict, the expected header.frame_id of master/odometry (empty "
-          "accepts any)"),
-    Param("master_frame", "master_body", "str", "master body frame: with frame_id_check "
-          "strict, the expected child_frame_id of master/odometry and frame_id of master/fix "
-          "and master/imu (empty accepts any)"),
-    Param("slave_frame", "slave_imu", "str", "slave IMU body frame: frame of the bias "
-          "estimates, slave/odometry child and slave/fix; with frame_id_check strict, the "
-          "expected frame_id of slave/imu (empty accepts any)"),
-)
-
-#: Node-only parameters of the intake (the alignment node and align-bag declare them).
-INTAKE_PARAMETERS: tuple[Param, ...] = (
-    *FRAME_PARAMETERS,
-    Param("frame_id_check", "first_seen", "str", "input frame ids: 'first_seen' accepts the "
-          "ids each input topic first carries and refuses a later change (until "
-          "alignment/reset); 'strict' requires world_frame / master_frame / slave_frame",
-          choices=("first_seen", "strict")),
-    Param("master_ned", False, "bool", "master/odometry is NED world and FRD body, master/imu "
-          "FRD (converted to ENU / FLU on intake)"),
-    Param("slave_frd", False, "bool", "slave/imu is in FRD axes (converted to FLU on intake)"),
-)
-
 
 #: (topic, message field) -> the frame parameter that names it.
 FRAME_FIELDS = {(SLAVE_IMU, "frame_id"): "slave_frame",

@@ -30,7 +30,7 @@ from transfer_alignment.model.augmented import layout
 
 from . import convert as C
 from .diagnostics import status_from_output
-from .intake import INTAKE_PARAMETERS
+from .node_params import INTAKE_PARAMETERS
 
 #: The contract's frame of the misalignment.
 MISALIGNMENT_FRAME = "enu"

@@ -19,11 +19,10 @@ extra :class:`Param` objects: topic and frame names, ...):
 
 The params file (``config/alignment.yaml``) is written from the same table by
 :func:`params_file_text` (``python -m transfer_alignment.ros.config [PATH]`` regenerates it)
-and read without rclpy by :func:`read_params_file`.
+and read without rclpy by ``node_params.read_params_file``.
 """
 from __future__ import annotations
 
-import re
 import textwrap
 from pathlib import Path
 from typing import Any, Callable, Iterable, Sequence
@@ -35,10 +34,8 @@ from rclpy.exceptions import InvalidParameterTypeException, InvalidParameterValu
 from rclpy.node import Node
 
 from transfer_alignment.align.params import PARAMETERS, Param, ParameterError, validate
-from transfer_alignment.overrides import load_yaml
 
-#: Parameters every rclpy node declares or reads itself; never reported as unknown.
-ROS_BUILTIN = ("use_sim_time", "start_type_description_service")
+from .node_params import ROS_BUILTIN
 
 _ROS_TYPE = {"float": ParameterType.PARAMETER_DOUBLE, "int": ParameterType.PARAMETER_INTEGER,
              "bool": ParameterType.PARAMETER_BOOL, "str": ParameterType.PARAMETER_STRING,
@@ -205,40 +202,3 @@ def write_params_file(path: str | Path, values: dict[str, Any] | None = None,
                       params: Sequence[Param] = PARAMETERS, node: str = "/**") -> None:
     """Write :func:`params_file_text` to ``path``."""
     Path(path).write_text(params_file_text(values, params, node))
-
-
-def _node_pattern(key: str) -> re.Pattern:
-    """rcl's node-name patterns: '/**' any namespaces, '*' one token; no leading '/' = root."""
-    key = key if key.startswith("/") else "/" + key
-    regex = ""
-    for token in key.split("/")[1:]:
-        regex += "(/[^/]+)*" if token == "**" else "/" + re.escape(token).replace(r"\*", "[^/]+")
-    return re.compile(regex)
-
-
-def _flatten(tree: dict, prefix: str = "") -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    for key, value in tree.items():
-        name = f"{prefix}{key}"
-        if isinstance(value, dict):
-            out.update(_flatten(value, name + "."))
-        else:
-            out[name] = value
-    return out
-
-
-def read_params_file(path: str | Path, node_name: str | None = None) -> dict[str, Any]:
-    """The ``ros__parameters`` of a params file that apply to ``node_name`` (fully qualified,
-    e.g. '/alignment'; None: only the '/**' sections), merged in file order (later wins),
-    nested names joined with '.'.  Values are as written (validate them with
-    align.params.validate); ValueError for a file not in the params-file format."""
-    data = load_yaml(Path(path).read_text()) or {}
-    if not isinstance(data, dict):
-        raise ValueError(f"{path}: not a ROS 2 params file (expected '<node>: ros__parameters:')")
-    out: dict[str, Any] = {}
-    for key, section in data.items():
-        if not isinstance(section, dict) or not isinstance(section.get("ros__parameters"), dict):
-            raise ValueError(f"{path}: '{key}' has no 'ros__parameters' mapping")
-        if (key == "/**" if node_name is None else _node_pattern(str(key)).fullmatch(node_name)):
-            out.update(_flatten(section["ros__parameters"]))
-    return out

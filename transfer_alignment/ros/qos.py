@@ -17,8 +17,8 @@ from __future__ import annotations
 from rclpy.qos import (DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy,
                        qos_profile_sensor_data)
 
-#: Keep-last depth of the sensor streams: 1 s at 200 Hz.
-SENSOR_DEPTH = 200
+from .node_params import SENSOR_DEPTH
+
 #: Keep-last depth of the outputs.
 OUTPUT_DEPTH = 50
 

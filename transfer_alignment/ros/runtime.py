@@ -26,13 +26,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 
-from transfer_alignment.align.params import Param, ParameterError
+from transfer_alignment.align.params import ParameterError
 
-#: Every node's executor choice (the bench measures both).
-EXECUTOR_PARAMETER = Param(
-    "executor", "events", "str", "executor that runs the node: rclpy.experimental's "
-    "EventsExecutor or the SingleThreadedExecutor", choices=("events", "single_threaded"))
-
+from .node_params import EXECUTOR_PARAMETER
 
 #: Wall seconds a stopping node waits for its reliable subscribers' acknowledgements: a
 #: subscriber acknowledges on the writer's heartbeat, every 3 s by Fast DDS's default

@@ -52,10 +52,9 @@ from transfer_alignment.align.params import Param, ParameterError
 from transfer_alignment.align.types import ImuSample, MasterNavSample
 
 from . import convert as C
-from .intake import FRAME_PARAMETERS
+from .node_params import EXECUTOR_PARAMETER, FRAME_PARAMETERS
 from .parameters import NodeParameters
 from .qos import input_qos, sensor_publisher_qos
-from .runtime import EXECUTOR_PARAMETER
 
 MASTER, SLAVE = "master", "slave"
 #: The topics each role publishes: key -> (topic, message type).
