@@ -112,3 +112,14 @@ def test_quaternion_dcm_conversions_match_scipy_in_every_branch():
         assert min(np.abs(got - q).max(), np.abs(got + q).max()) < 1e-12
     with pytest.raises(ValueError):
         att.dcm_from_quat([0.0, 0.0, 0.0, 0.0])
+
+
+def test_dcm_from_zyx_is_scipys_intrinsic_zyx_to_the_bit():
+    # The mounting's rotation (align/reference.py) was scipy's; the results must not move.
+    for k in range(3000):
+        scale = (math.pi, 1e-2, 1e-6)[k % 3]     # any attitude, mountings, nearly zero
+        yaw, pitch, roll = RNG.uniform(-1.0, 1.0, 3) * scale
+        ref = Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()
+        got = att.dcm_from_zyx(yaw, pitch, roll)
+        assert np.array_equal(got, ref), (yaw, pitch, roll, np.abs(got - ref).max())
+    np.testing.assert_array_equal(att.dcm_from_zyx(0.0, 0.0, 0.0), np.eye(3))

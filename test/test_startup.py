@@ -13,11 +13,10 @@ ROS = ("rclpy", "rcl_interfaces", "sensor_msgs", "nav_msgs", "std_srvs", "diagno
 
 
 def loaded(code: str, prefixes: tuple[str, ...]) -> list[str]:
-    """The top-level packages of ``prefixes`` that running ``code`` in a new interpreter
-    loaded."""
+    """The modules named in ``prefixes`` (packages or dotted names) that running ``code`` in
+    a new interpreter loaded."""
     probe = (f"{code}\nimport json, sys\n"
-             f"print(json.dumps(sorted({{m.split('.')[0] for m in sys.modules}} & "
-             f"set({list(prefixes)!r}))))")
+             f"print(json.dumps(sorted(p for p in {list(prefixes)!r} if p in sys.modules)))")
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
                           cwd=ROOT, timeout=120)
     assert proc.returncode == 0, proc.stderr
@@ -40,3 +39,11 @@ def test_the_alignment_node_declares_the_table_align_bag_reads():
     from transfer_alignment.ros import alignment_node, node_params
 
     assert alignment_node.NODE_PARAMETERS is node_params.NODE_PARAMETERS
+
+
+def test_the_aligner_loads_no_scipy_spatial():
+    # scipy.spatial (with scipy.special) is 0.1-0.15 s of every start; only rare paths need it.
+    code = ("from transfer_alignment.ros import alignment_node\n"
+            "from transfer_alignment.align.reference import mounting_dcm_flu\n"
+            "mounting_dcm_flu([0.1, -0.2, 0.5])")
+    assert loaded(code, ("scipy.spatial", "scipy.special")) == []

@@ -6,9 +6,8 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
-from transfer_alignment.nav import earth
+from transfer_alignment.nav import attitude, earth
 
 from .sync import MasterAt
 from .units import DEG
@@ -18,7 +17,7 @@ def mounting_dcm_flu(mounting_rpy_deg) -> np.ndarray:
     """C from slave body to master body (FLU) of a ``mounting_rpy_deg`` (roll, pitch, yaw, deg,
     applied yaw first about the master's z, then y, then x)."""
     r, pch, y = (np.asarray(mounting_rpy_deg, dtype=float) * DEG).tolist()
-    return Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+    return attitude.dcm_from_zyx(y, pch, r)
 
 
 def slave_point(m: MasterAt, C_m_flu: np.ndarray, gyro_m_flu: np.ndarray,

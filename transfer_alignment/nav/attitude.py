@@ -26,7 +26,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.spatial.transform import Rotation
 
 #: v_rfu = P_RFU_FLU @ v_flu  (right = -left, forward = x_flu, up = up).
 P_RFU_FLU = np.array([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]])
@@ -76,6 +75,32 @@ def dcm_from_euler(pitch: float, roll: float, yaw: float) -> np.ndarray:
         [sy * cr + cy * sp * sr, cy * cp, sy * sr - cy * sp * cr],
         [-cp * sr, sp, cp * cr],
     ])
+
+
+def dcm_from_zyx(yaw: float, pitch: float, roll: float) -> np.ndarray:
+    """C of the intrinsic rotations yaw about z, then pitch about the new y, then roll about
+    the new x (rad): Rz(yaw) @ Ry(pitch) @ Rx(roll), computed as scipy's
+    ``Rotation.from_euler("ZYX", [yaw, pitch, roll]).as_matrix()`` does (the three elementary
+    quaternions composed, then the matrix), to the same bits, without loading scipy.spatial."""
+    def quat(axis: int, a: float) -> list[float]:
+        q = [0.0, 0.0, 0.0, math.cos(a / 2)]
+        q[axis] = math.sin(a / 2)
+        return q
+
+    def compose(p: list[float], q: list[float]) -> list[float]:
+        c0 = p[1] * q[2] - p[2] * q[1]
+        c1 = p[2] * q[0] - p[0] * q[2]
+        c2 = p[0] * q[1] - p[1] * q[0]
+        return [p[3] * q[0] + q[3] * p[0] + c0, p[3] * q[1] + q[3] * p[1] + c1,
+                p[3] * q[2] + q[3] * p[2] + c2,
+                p[3] * q[3] - p[0] * q[0] - p[1] * q[1] - p[2] * q[2]]
+
+    x, y, z, w = compose(compose(quat(2, yaw), quat(1, pitch)), quat(0, roll))
+    x2, y2, z2, w2 = x * x, y * y, z * z, w * w
+    xy, zw, xz, yw, yz, xw = x * y, z * w, x * z, y * w, y * z, x * w
+    return np.array([[x2 - y2 - z2 + w2, 2 * (xy - zw), 2 * (xz + yw)],
+                     [2 * (xy + zw), -x2 + y2 - z2 + w2, 2 * (yz - xw)],
+                     [2 * (xz - yw), 2 * (yz + xw), -x2 - y2 + z2 + w2]])
 
 
 def euler_from_dcm(C_b_n) -> np.ndarray:
@@ -151,7 +176,9 @@ def rotvec_from_dcm(C) -> np.ndarray:
     C = np.asarray(C, dtype=float)
     (c00, c01, c02), (c10, c11, c12), (c20, c21, c22) = C.tolist()
     c = 0.5 * (c00 + c11 + c22 - 1.0)
-    if c < -0.99:
+    if c < -0.99:   # rare: scipy's import is 0.1 s of start-up, so here
+        from scipy.spatial.transform import Rotation
+
         return Rotation.from_matrix(C).as_rotvec()
     w0, w1, w2 = 0.5 * (c21 - c12), 0.5 * (c02 - c20), 0.5 * (c10 - c01)
     s = math.sqrt(w0 * w0 + w1 * w1 + w2 * w2)
