@@ -95,7 +95,8 @@ def test_every_cached_kernel_module_is_compiled_at_the_install():
     cached = sorted(
         ".".join(path.relative_to(REPO).with_suffix("").parts)
         for path in (REPO / PACKAGE).rglob("*.py")
-        if "import numba" in (text := path.read_text()) and "cache=True" in text)
+        if path != REPO / PACKAGE / "jit.py" and ("@kernel(" in (text := path.read_text()) or (
+            "import numba" in text and "cache=True" in text)))
     assert sorted(KERNEL_MODULES) == cached
 
 

@@ -30,7 +30,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import lapack
 
 from . import params as P
 from .averaging import observe_all
@@ -39,6 +38,7 @@ from .stepping import SlaveRows
 from .sync import MasterAt
 from .types import AlignmentOutput, AlignmentState, ImuSample
 from .verdict import Verdict
+from ..filters import lapack
 from ..nav import attitude as att
 
 #: Lowest weight of a candidate.

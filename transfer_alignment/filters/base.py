@@ -18,12 +18,10 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.linalg import lapack
 
 from . import kernels
-
-_potrf = lapack.dpotrf
-_trtri = lapack.dtrtri
+from .lapack import dpotrf as _potrf
+from .lapack import dtrtri as _trtri
 
 #: Keys of the cumulative event counters in :attr:`StepDiagnostics.counts`: measurement
 #: updates; updates where (33)/(43) failed; updates that used the compensated P_cp; updates that

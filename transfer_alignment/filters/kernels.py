@@ -21,6 +21,8 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.jit import kernel
+
 _V = nt.float64[::1]
 _M = nt.float64[:, ::1]
 _F8 = nt.float64
@@ -89,7 +91,7 @@ def _sparse_product(A, B):
     return out
 
 
-@numba.njit(nt.Tuple((_V, _M))(_V, _M, _M, _M), cache=True)
+@kernel(nt.Tuple((_V, _M))(_V, _M, _M, _M))
 def predict(x, P, Phi, Qd):
     """x = Phi x and P = sym(Phi P Phi^T + Qd) (``Filter.predict``), as new arrays."""
     n = x.shape[0]
@@ -116,7 +118,7 @@ def predict(x, P, Phi, Qd):
     return xo, Po
 
 
-@numba.njit(nt.Tuple((nt.boolean, _V, _M, _F8))(_V, _M, _V, _M, _M), cache=True)
+@kernel(nt.Tuple((nt.boolean, _V, _M, _F8))(_V, _M, _V, _M, _M))
 def kalman(x, P, nu, H, R):
     """Kalman measurement step of ``kalman.kalman_step`` with the innovation ``nu`` = z - H x:
     (ok, x+, Y (Joseph form), nu^T S^-1 nu); ok False (and the rest placeholders) when
@@ -180,7 +182,7 @@ def kalman(x, P, nu, H, R):
     return True, xo, Y, nis
 
 
-@numba.njit(nt.Tuple((nt.boolean, _M))(_M, _F8, _V), cache=True)
+@kernel(nt.Tuple((nt.boolean, _M))(_M, _F8, _V))
 def hinf_posterior(Y, xi, lw):
     """``hinf.hinf_posterior`` for L = diag(``lw``): (ok, Y + B^T B) with B = C^-1 L Y and
     C the Cholesky factor of xi^2 I - L Y L^T; ok False (Y returned) when that is not
@@ -250,7 +252,7 @@ def _tridiagonal(A, d, e) -> None:
     d[n - 1] = A[n - 1, n - 1]
 
 
-@numba.njit(_F8(_M, _V), cache=True)
+@kernel(_F8(_M, _V))
 def lambda_max(Y, lw):
     """Largest eigenvalue of L Y L^T, L = diag(``lw``) (Eq. 51): the Householder tridiagonal
     form T, then Newton's method on det(T - x I) from the Gershgorin upper bound, which for a
@@ -288,7 +290,7 @@ def lambda_max(Y, lw):
     return x
 
 
-@numba.njit(nt.Tuple((nt.boolean, _F8, nt.intp, _F8, _F8))(_V, _M), cache=True)
+@kernel(nt.Tuple((nt.boolean, _F8, nt.intp, _F8, _F8))(_V, _M))
 def covariance_summary(x, P):
     """(all of x and P finite, the smallest variance and its index, max |P - P^T|, the
     largest variance): what the health test of a filter state reads (align/health.py)."""
@@ -321,8 +323,7 @@ def _fmax(a, b):
     return a + b if a != a or b != b else (a if a > b else b)
 
 
-@numba.njit(nt.void(_V, _M, _M, nt.intp, _F8, _F8, _F8, nt.boolean, _F8, _V, _V, _V, _V, _M),
-            cache=True)
+@kernel(nt.void(_V, _M, _M, nt.intp, _F8, _F8, _F8, nt.boolean, _F8, _V, _V, _V, _V, _M))
 def sage_husa(nu, HPHt, R0, k, d, gate, ceiling, colour, rho_max, r, c0, c1, e_prev, R):
     """Steps 1-5 of ``noise_adaptation.SageHusaR.adapt`` for its ``k``-th update (1: the
     first) with the fading weight ``d``: the prior innovation ``nu``, ``HPHt`` = H P H^T and
@@ -357,7 +358,7 @@ def sage_husa(nu, HPHt, R0, k, d, gate, ceiling, colour, rho_max, r, c0, c1, e_p
         R[i, i] += _fmax(v - R0[i, i], 0.0)
 
 
-@numba.njit(nt.Tuple((_M, _F8))(_M, _M, _M, _V), cache=True)
+@kernel(nt.Tuple((_M, _F8))(_M, _M, _M, _V))
 def innovation_cov(H, P, R, nu):
     """(S, nu^T S^-1 nu) with the innovation covariance S = H P H^T + R (H P H^T exactly
     symmetric: its lower triangle mirrored); the quadratic form nan when S is not positive
@@ -389,8 +390,8 @@ def innovation_cov(H, P, R, nu):
 WEIGHT_R_INV, WEIGHT_MATRIX, WEIGHT_INNOVATION, WEIGHT_IDENTITY = 0, 1, 2, 3
 
 
-@numba.njit(nt.Tuple((nt.intp, _V, _M, _F8, _F8, _F8, nt.intp, _M))(
-    _V, _M, _V, _M, _M, _V, nt.intp, _M, _F8, _F8, _F8, _F8), cache=True)
+@kernel(nt.Tuple((nt.intp, _V, _M, _F8, _F8, _F8, nt.intp, _M))(
+_V, _M, _V, _M, _M, _V, nt.intp, _M, _F8, _F8, _F8, _F8))
 def adaptive_step(x, P, nu, H, R, lw, weight, W, zeta, q_cap, xi_min, xi_max):
     """``AdaptiveHInfFilter.update`` with ``order`` 'adapt_first' where condition (43) holds,
     in one call: the Kalman step of :func:`kalman` with the innovation ``nu``, Eq. 52's

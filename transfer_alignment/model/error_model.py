@@ -21,7 +21,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.linalg import expm
 
 from transfer_alignment.nav.attitude import euler_from_dcm, misalignment, wrap_angle
 
@@ -159,6 +158,8 @@ def discretise(F, G, Qc, T: float, method: str = "taylor"):
         M[:n, :n] = -F
         M[:n, n:] = GQG
         M[n:, n:] = F.T
+        from scipy.linalg import expm   # here: the default method needs no scipy.linalg
+
         E = expm(M * T)
         Phi = E[n:, n:].T
         Qd = Phi @ E[:n, n:]

@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.jit import kernel
 from transfer_alignment.nav import attitude as att
 
 _M = nt.float64[:, ::1]
@@ -92,8 +93,8 @@ def _flu(v, i, n, out, row, base, absolute) -> None:
     out[row, 0], out[row, 1], out[row, 2] = base[0] + f0, base[1] + f1, base[2] + f2
 
 
-@numba.njit(nt.boolean(_V, _V, _M, _V, _V, _M, _M, _V, nt.intp, nt.intp, nt.intp, nt.intp,
-                       nt.intp, nt.intp, nt.intp, nt.intp, _M), cache=True)
+@kernel(nt.boolean(_V, _V, _M, _V, _V, _M, _M, _V, nt.intp, nt.intp, nt.intp, nt.intp,
+                   nt.intp, nt.intp, nt.intp, nt.intp, _M))
 def fields(x, sd, R_applied, gyro_comp, accel_comp, C_mount, C_mount_configured, lever_arm,
            att_i, gyro_i, accel_i, n_accel, mount_i, flex_i, rate_i, lever_i, out):
     """The rows of ``_ROWS`` into ``out`` (module docstring; the first state of each block,

@@ -21,6 +21,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.jit import kernel
 from transfer_alignment.nav import earth
 
 _jit = numba.njit(cache=True)
@@ -37,7 +38,7 @@ def floats3(v) -> tuple[float, float, float]:
     return float(v[0]), float(v[1]), float(v[2])
 
 
-@numba.njit(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M), cache=True)
+@kernel(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M))
 def paper_system_matrix(lat, h, ve, vn, vu, fe, fn, fu, C):
     """F (12x12) of ``error_model.system_matrix`` (velocity ENU m/s, specific force ENU
     m/s^2, ``C`` RFU body -> ENU)."""
@@ -104,7 +105,7 @@ def _put_skew(F, r, c, x, y, z, sign):
     F[r + 2, c + 1] += sign * x
 
 
-@numba.njit(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M), cache=True)
+@kernel(_M(_F8, _F8, _F8, _F8, _F8, _F8, _F8, _F8, _M))
 def full_system_matrix(lat, h, ve, vn, vu, fe, fn, fu, C):
     """F (12x12) of ``full_model.system_matrix`` (arguments as :func:`paper_system_matrix`):
     attitude rows 0-2, velocity 3-5, gyro drift 6-8, accelerometer bias 9-11."""
@@ -133,7 +134,7 @@ def full_system_matrix(lat, h, ve, vn, vu, fe, fn, fu, C):
     return F
 
 
-@numba.njit(nt.Tuple((_M, _M))(_M, _M, _M, _F8), cache=True)
+@kernel(nt.Tuple((_M, _M))(_M, _M, _M, _F8))
 def taylor(F, G, Qc, T):
     """``error_model.discretise(F, G, Qc, T, "taylor")``: Phi = I + F T + (F T)^2 / 2,
     Qd = (Phi G Qc G^T Phi^T + G Qc G^T) T / 2, symmetric."""
@@ -205,7 +206,7 @@ def _lower_gamma(n, x):
     return 1.0 - math.exp(-x) * s
 
 
-@numba.njit(nt.Tuple((_M, _M))(_V, _V, _F8), cache=True)
+@kernel(nt.Tuple((_M, _M))(_V, _V, _F8))
 def flexure(beta, psd, T):
     """Phi, Qd (6x6: three angles, then three rates) over T (s) of the per-axis flexure
     ``theta'' + 2 beta theta' + beta^2 theta = w``, E[w w] = ``psd`` delta: with
@@ -232,8 +233,8 @@ def flexure(beta, psd, T):
     return Phi, Qd
 
 
-@numba.njit(nt.void(nt.boolean, _F8, _F8, _V, _V, _M, _M, nt.intp, _V, _V, nt.intp, _F8, _F8,
-                    _M, _M, _M, _M), cache=True)
+@kernel(nt.void(nt.boolean, _F8, _F8, _V, _V, _M, _M, nt.intp, _V, _V, nt.intp, _F8, _F8,
+                _M, _M, _M, _M))
 def scaled_discrete_model(full, lat, h, v, f, C, Qc, flex, beta, psd, delay, delay_psd, T,
                           S_phi, S_qd, Phi, Qd):
     """Phi and Qd (n x n) of ``augmented.discretise`` over T (s) of the model of
@@ -281,8 +282,8 @@ def scaled_discrete_model(full, lat, h, v, f, C, Qc, flex, beta, psd, delay, del
             Qd[i, j] *= S_qd[i, j]
 
 
-@numba.njit(nt.Tuple((_M, _M))(nt.boolean, nt.boolean, _M, _M, _V, _V, _V, nt.intp, nt.intp,
-                               nt.intp, nt.intp, _V), cache=True)
+@kernel(nt.Tuple((_M, _M))(nt.boolean, nt.boolean, _M, _M, _V, _V, _V, nt.intp, nt.intp,
+                           nt.intp, nt.intp, _V))
 def measurement_matrix(full, euler, C_ref, C_master, w_master, v_dot, omega, mount, flex,
                        delay, lever, S):
     """(H, H / S) of ``augmented.measurement_matrix`` on the core's H of

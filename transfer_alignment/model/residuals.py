@@ -29,6 +29,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.jit import kernel
 from transfer_alignment.nav import attitude, earth
 
 _M = nt.float64[:, ::1]
@@ -70,7 +71,7 @@ def _euler(C):
             math.atan2(-C[0, 1], C[1, 1]))
 
 
-@numba.njit(nt.intp(_M, _M, _M, _M, _M, _M, _V, nt.intp, nt.boolean, _V), cache=True)
+@kernel(nt.intp(_M, _M, _M, _M, _M, _M, _V, nt.intp, nt.boolean, _V))
 def mean_residual(q_s, v_s, q_m, v_m, w_m, C_mount, r, nv, euler, z):
     """The mean over the N rows of the residuals of the module docstring into ``z`` (nv + 3:
     ``nv`` velocity rows, then the attitude rows; "euler" attitude when ``euler``, else
@@ -129,8 +130,8 @@ def mean_residual(q_s, v_s, q_m, v_m, w_m, C_mount, r, nv, euler, z):
 _radii = _jit(earth.radii)
 
 
-@numba.njit(nt.Tuple((nt.boolean, _M, _M, _V, _F8, _F8, _F8))(_M, _V, _F8, _F8, _F8, _V, _M,
-                                                               _V), cache=True)
+@kernel(nt.Tuple((nt.boolean, _M, _M, _V, _F8, _F8, _F8))(_M, _V, _F8, _F8, _F8, _V, _M,
+                                                           _V))
 def reference(q_m, v_m, lat, lon, h, w_m, C_mount, r):
     """The master sample's reference of the slave (``align/loop.py ErrorStateLoop._reference``):
     (ok, C_m FLU -> ENU, C_ref = C_m C_mount relabelled RFU, and the slave point of

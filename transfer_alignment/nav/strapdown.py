@@ -20,6 +20,7 @@ import numba
 import numpy as np
 from numba import types as nt
 
+from transfer_alignment.jit import kernel
 from transfer_alignment.nav import earth
 from transfer_alignment.nav.attitude import dcm_from_quat, euler_from_dcm, quat_from_dcm, skew
 from transfer_alignment.nav.earth import OMEGA_IE
@@ -108,7 +109,7 @@ _STATE = nt.float64[::1]
 _F8 = nt.float64
 
 
-@numba.njit((_STATE, _F8, _F8, _F8, _F8, _F8, _F8, _F8), cache=True)
+@kernel((_STATE, _F8, _F8, _F8, _F8, _F8, _F8, _F8))
 def _step(s, t, wx, wy, wz, fx, fy, fz):
     """One sample of ``Strapdown.step`` on the state array ``s`` (layout above), in place;
     False (and ``s`` untouched) when ``t`` does not follow the state time."""
@@ -198,8 +199,8 @@ def _step(s, t, wx, wy, wz, fx, fy, fz):
     return True
 
 
-@numba.njit((_STATE, nt.float64[::1], nt.float64[:, ::1], nt.float64[:, ::1],
-             nt.float64[:, ::1], nt.float64[:, ::1], nt.float64[:, ::1]), cache=True)
+@kernel((_STATE, nt.float64[::1], nt.float64[:, ::1], nt.float64[:, ::1],
+         nt.float64[:, ::1], nt.float64[:, ::1], nt.float64[:, ::1]))
 def _run(s, t, w, f, q_out, v_out, p_out):
     """``_step`` through the samples ``t`` (N,), ``w``, ``f`` (N, 3); the state after each in
     ``q_out`` (N, 4), ``v_out`` (N, 3), ``p_out`` (N, 3: lat, lon, h).  Returns the index of
@@ -221,8 +222,8 @@ def _run(s, t, w, f, q_out, v_out, p_out):
 _GC, _AC, _ASUM, _WLAST = 0, 3, 6, 9
 
 
-@numba.njit((_STATE, nt.float64[:, ::1], nt.float64[::1], nt.float64[:, ::1],
-             nt.float64[:, ::1]), cache=True)
+@kernel((_STATE, nt.float64[:, ::1], nt.float64[::1], nt.float64[:, ::1],
+         nt.float64[:, ::1]))
 def _feed(s, rows, work, q_out, v_out):
     """``_step`` through ``rows`` (N, 7: t, rate FLU, specific force FLU), each sample taken to
     RFU, (x, y, z)_rfu = (-y, x, z)_flu, minus the compensation in ``work`` (layout above),
@@ -254,7 +255,7 @@ def _feed(s, rows, work, q_out, v_out):
 _NO_NAV = (np.empty((0, 4)), np.empty((0, 3)))
 
 
-@numba.njit((_STATE, _F8, _F8, _F8), cache=True)
+@kernel((_STATE, _F8, _F8, _F8))
 def _correct_attitude(s, x, y, z):
     """q <- q(phi) * q for the ENU rotation vector phi = (x, y, z) rad, in place."""
     q = _normalised(_quat_mul(_quat_from_rotvec(x, y, z),
