@@ -116,3 +116,8 @@ def test_a_kernel_compiles_into_the_cache_then_loads_from_it(tmp_path):
     # compiled (numba's compiler loads its implementations), then loaded without them
     assert start() == [[0.0, 2.0, 4.0], 0, 1, True]
     assert start() == [[0.0, 2.0, 4.0], 1, 0, False]
+
+
+def test_the_bridges_load_neither_the_aligner_nor_numba_nor_scipy_spatial():
+    code = "from transfer_alignment.ros import master_bridge, slave_imu"
+    assert loaded(code, ("transfer_alignment.align.aligner", "numba", "scipy.spatial")) == []

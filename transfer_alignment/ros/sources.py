@@ -45,11 +45,11 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock as ClockMsg
-from scipy.spatial.transform import Rotation
 from sensor_msgs.msg import Imu, NavSatFix
 
 from transfer_alignment.align.params import Param, ParameterError
 from transfer_alignment.align.types import ImuSample, MasterNavSample
+from transfer_alignment.nav import attitude
 
 from . import convert as C
 from .node_params import EXECUTOR_PARAMETER, FRAME_PARAMETERS
@@ -351,11 +351,14 @@ class TopicSource(Source):
         R = np.eye(3)
         if role == SLAVE and any(p["sensor_rpy_deg"]):
             r, pch, y = (math.radians(v) for v in p["sensor_rpy_deg"])
-            R = Rotation.from_euler("ZYX", [y, pch, r]).as_matrix()
+            R = attitude.dcm_from_zyx(y, pch, r)
         #: sensor (FLU after the FRD swap) -> body FLU; None when identity.
         self._R = None if np.array_equal(R, np.eye(3)) else R
-        self._q_body_sensor = (None if self._R is None else
-                               tuple(Rotation.from_matrix(self._R.T).as_quat().tolist()))
+        self._q_body_sensor = None
+        if self._R is not None:     # scipy.spatial only here: 0.1 s of every start
+            from scipy.spatial.transform import Rotation
+
+            self._q_body_sensor = tuple(Rotation.from_matrix(self._R.T).as_quat().tolist())
         self._frame = p["slave_frame"] if role == SLAVE else p["master_frame"]
 
     def start(self, node: Node, publishers: Mapping[str, Any]) -> None:
