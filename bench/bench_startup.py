@@ -7,9 +7,12 @@ start after `make venv` or `colcon build`, which compile the kernels, and every 
 
 The rows give the median and the worst of ``--repeats`` runs, wall and CPU (user + system of
 the process: the figure a loaded machine disturbs least); the cold runs each get a new empty
-cache.  Targets (issue: speed): a first start <= 10 s, later starts <= 3 s.
+cache.  With ``--baseline REV`` the package at that git revision (exported as
+bench_align_bag.py does) runs the same rows in the same runs, alternating with the current
+tree, and the last column is its CPU time over the current tree's.  Targets (issue: speed): a
+first start <= 10 s, later starts <= 3 s.
 
-    python bench/bench_startup.py [--repeats 3] [--duration 20]
+    python bench/bench_startup.py [--repeats 3] [--duration 20] [--baseline REV]
 """
 from __future__ import annotations
 
@@ -22,6 +25,7 @@ import tempfile
 import time
 from pathlib import Path
 
+ROOT = Path(__file__).resolve().parents[1]
 TARGETS = ("targets: first start after an install (warm: the install compiles the kernels) "
            "<= 10 s, later starts (warm) <= 3 s")
 CLI = "import sys; from transfer_alignment.cli import main; sys.exit(main())"
@@ -76,6 +80,7 @@ def main(argv=None) -> int:
                         help="flight seconds of the align-bag bag")
     parser.add_argument("--domain", type=int, default=int(os.environ.get("ROS_DOMAIN_ID")
                                                           or os.getpid() % 102))
+    parser.add_argument("--baseline", default=None, help="git revision to compare against")
     args = parser.parse_args(argv)
     os.environ.setdefault("HOME", "/tmp")
     import rclpy
@@ -93,6 +98,11 @@ def main(argv=None) -> int:
         bag, _, count = make.make_bag({"extends": "short", "name": "bench",
                                        "duration_s": args.duration,
                                        "align_duration_s": args.duration}, None, tmp / "bag")
+        trees = {"": ROOT}
+        if args.baseline:
+            from bench_align_bag import export
+
+            trees = {"": ROOT, f" ({args.baseline})": export(args.baseline, tmp / "baseline")}
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                 "ROS_LOG_DIR", "HOME")})
         context = rclpy.Context()
@@ -103,26 +113,34 @@ def main(argv=None) -> int:
         try:
             for k in range(args.repeats):
                 for cache in ("cold", "warm"):
-                    run_env = dict(env, NUMBA_CACHE_DIR=str(tmp / f"cache{k}"))
-                    for what, fn in (
-                            ("align-bag", lambda: align_bag_s(bag, tmp / "out", run_env)),
-                            ("alignment node ready", lambda: node_ready_s(
-                                watcher, spin, run_env, tmp / "log"))):
-                        if cache == "cold":     # a new empty cache for each cold row
-                            subprocess.run(["rm", "-rf", run_env["NUMBA_CACHE_DIR"]], check=True)
-                        row = rows.setdefault(f"{what}, {cache} cache", [])
-                        row.append(fn())
-                        print(f"  {what}, {cache}: {row[-1][0]:.2f} s wall, {row[-1][1]:.2f} s "
-                              f"CPU", file=sys.stderr, flush=True)
+                    for label, tree in trees.items():
+                        run_env = dict(env, NUMBA_CACHE_DIR=str(tmp / f"cache{k}{label}"),
+                                       PYTHONPATH=str(tree))
+                        for what, fn in (
+                                ("align-bag", lambda: align_bag_s(bag, tmp / "out", run_env)),
+                                ("alignment node ready", lambda: node_ready_s(
+                                    watcher, spin, run_env, tmp / "log"))):
+                            if cache == "cold":     # a new empty cache for each cold row
+                                subprocess.run(["rm", "-rf", run_env["NUMBA_CACHE_DIR"]],
+                                               check=True)
+                            name = f"{what}, {cache} cache{label}"
+                            row = rows.setdefault(name, [])
+                            row.append(fn())
+                            print(f"  {name}: {row[-1][0]:.2f} s wall, {row[-1][1]:.2f} s CPU",
+                                  file=sys.stderr, flush=True)
         finally:
             rclpy.try_shutdown(context=context)
     print(f"start-up, wall s over {args.repeats} runs (align-bag: {count} messages, "
           f"{args.duration:g} s of flight); {TARGETS}")
-    print(f"{'':<36}{'wall s':>8}{'worst':>8}{'CPU s':>8}{'worst':>8}")
+    print(f"{'':<46}{'wall s':>8}{'worst':>8}{'CPU s':>8}{'worst':>8}"
+          + (f"{'baseline CPU / CPU':>20}" if args.baseline else ""))
+    cpu_of = {name: statistics.median(c for _, c in values) for name, values in rows.items()}
     for name, values in rows.items():
         wall, cpu = zip(*values)
-        print(f"{name:<36}{statistics.median(wall):8.2f}{max(wall):8.2f}"
-              f"{statistics.median(cpu):8.2f}{max(cpu):8.2f}")
+        base = f"{name} ({args.baseline})"
+        ratio = f"{cpu_of[base] / cpu_of[name]:19.2f}x" if base in cpu_of else ""
+        print(f"{name:<46}{statistics.median(wall):8.2f}{max(wall):8.2f}"
+              f"{statistics.median(cpu):8.2f}{max(cpu):8.2f}{ratio}")
     print(f"load average: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
     return 0
 
