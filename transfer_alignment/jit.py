@@ -3,8 +3,8 @@ with a lighter load from numba's on-disk cache.
 
 Before it loads each cached function, numba refreshes its whole target: it imports every one
 of its implementation modules (numba.np.linalg with scipy.linalg among them, the random
-generators' tables, typed containers, ...), 0.25-0.3 s of every start, of which loading
-machine code already compiled needs only the numba runtime (NRT) that the code calls.  A
+generators' tables, typed containers, ...), about 0.5 s of CPU at every start, of which
+loading machine code already compiled needs only the numba runtime (NRT) that the code calls.  A
 kernel loads here with the runtime initialised and nothing else; one that the cache lacks (or
 whose source changed) compiles as with ``numba.njit``, whose compiler refreshes the target
 itself.  The kernel modules are listed in compile_kernels.py, which fills the cache at install.
