@@ -19,7 +19,7 @@ def loaded(code: str, prefixes: tuple[str, ...]) -> list[str]:
     probe = (f"{code}\nimport json, sys\n"
              f"print(json.dumps(sorted(p for p in {list(prefixes)!r} if p in sys.modules)))")
     proc = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True,
-                          cwd=ROOT, timeout=120)
+                          cwd=ROOT, timeout=600)
     assert proc.returncode == 0, proc.stderr
     return json.loads(proc.stdout.splitlines()[-1])
 

@@ -2,7 +2,7 @@
 (``scipy.linalg.lapack`` re-exports them from its compiled ``_flapack`` module) loaded without
 the ``scipy.linalg`` package: that package's import is 0.2 s of every start (its array-API
 layer loads nearly every numpy submodule), and nothing else of it is on the default path.  The
-functions are scipy's, so the results are the same to the bit (test_filters checks it); where
+functions are scipy's, so the results are the same to the bit (test_startup checks it); where
 the compiled module cannot be found alone, :mod:`scipy.linalg.lapack` is used."""
 from __future__ import annotations
 
