@@ -105,6 +105,9 @@ def main(argv=None) -> int:
             trees = {"": ROOT, f" ({args.baseline})": export(args.baseline, tmp / "baseline")}
         os.environ.update({k: env[k] for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE",
                                                 "ROS_LOG_DIR", "HOME")})
+        # The children start here: a `-c` or `-m` child puts its working directory first on
+        # sys.path, which would shadow the tree given on PYTHONPATH with the one started from.
+        os.chdir(tmp)
         context = rclpy.Context()
         rclpy.init(context=context, args=[])
         watcher = Node("bench_startup", context=context)
